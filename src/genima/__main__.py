@@ -1,0 +1,3 @@
+from genima.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,161 @@
+"""The ``genima`` command line: ``genima <command> [--config FILE] [key=value ...]``.
+
+Each command reads one section of the root config (:mod:`genima.config`); overrides are relative to it.
+Handlers are imported lazily so ``genima --help`` stays fast. Bad input exits non-zero with one line naming
+the file, key or episode (set ``GENIMA_DEBUG=1`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from genima import __version__
+
+
+@dataclass(frozen=True)
+class Command:
+    words: tuple[str, ...]  # e.g. ("train", "controller")
+    section: str | None  # config section; None for commands that take a path instead
+    target: str  # "module:function"
+    help: str
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command(("collect",), "collect", "genima.sim.collect:run", "scripted-expert demonstrations into an episode store"),
+    Command(("sim", "preview"), "sim_preview", "genima.sim.preview:run", "PNG of the four camera views of a task"),
+    Command(("render",), "render", "genima.targets.stage:run", "target spheres: diffusion pairs, controller samples"),
+    Command(("render", "preview"), "render_preview", "genima.targets.preview:run",
+            "PNG grid of observation, targets and a random-background sample"),
+    Command(("train", "diffusion"), "train_diffusion", "genima.diffusion.train:run",
+            "train the diffusion agent (draws target spheres)"),
+    Command(("train", "controller"), "train_controller", "genima.control.train:run",
+            "train the controller (ACT / Diffusion Policy)"),
+    Command(("eval",), "eval", "genima.evaluate.rollout:run", "closed-loop evaluation of an agent in simulation"),
+    Command(("eval", "targets"), "eval_targets", "genima.diffusion.target_accuracy:run",
+            "accuracy of drawn target spheres on held-out frames"),
+    Command(("report",), "report", "genima.evaluate.report:run", "Markdown/HTML report of evaluation results"),
+    Command(("quickstart",), "quickstart", "genima.quickstart:run", "the tiny pipeline end to end, to a report"),
+    *(Command(("bench", what), "bench", f"genima.bench.{what}:run", f"benchmark: {what}")
+      for what in ("store", "sim", "render", "controller", "diffusion", "eval")),
+    Command(("data", "validate"), None, "genima.data.inspect:validate_command", "check a dataset; non-zero if bad"),
+    Command(("data", "info"), None, "genima.data.inspect:info_command", "per-task counts, steps, cameras, size"),
+)
+
+
+def _load(target: str) -> Callable:
+    module, _, func = target.partition(":")
+    return getattr(importlib.import_module(module), func)
+
+
+def _find(words: list[str]) -> tuple[Command | None, list[str]]:
+    """The longest command matching the leading words, and the remaining arguments."""
+    best: Command | None = None
+    for cmd in COMMANDS:
+        n = len(cmd.words)
+        if tuple(words[:n]) == cmd.words and (best is None or n > len(best.words)):
+            best = cmd
+    return best, words[len(best.words):] if best else words
+
+
+def _leaf_parser(cmd: Command) -> argparse.ArgumentParser:
+    prog = "genima " + " ".join(cmd.words)
+    if cmd.section is None:
+        p = argparse.ArgumentParser(prog=prog, description=cmd.help)
+        p.add_argument("path", help="dataset folder")
+        return p
+    from genima.config import load_config, resolved_yaml
+
+    try:
+        defaults = resolved_yaml(load_config(cmd.section))
+    except Exception as exc:  # pragma: no cover - defaults always load
+        defaults = f"(could not load defaults: {exc})"
+    p = argparse.ArgumentParser(
+        prog=prog, description=cmd.help, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=f"config section '{cmd.section}' (override any key with key=value, lists as key=[a,b]):\n\n"
+               + defaults,
+    )
+    p.add_argument("--config", action="append", default=[], metavar="FILE",
+                   help="profile YAML (e.g. configs/paper.yaml, params.yaml); may repeat, merged in order")
+    p.add_argument("overrides", nargs="*", metavar="key=value")
+    return p
+
+
+def _top_help() -> str:
+    lines = [f"genima {__version__}: Generative Image as Action Models", "",
+             "usage: genima <command> [--config FILE] [key=value ...]", "", "commands:"]
+    for cmd in COMMANDS:
+        lines.append(f"  {' '.join(cmd.words):<22} {cmd.help}")
+    lines += ["  config show <command>  print the resolved config of a command", "",
+              "`genima <command> --help` lists every key of that command with its default."]
+    return "\n".join(lines)
+
+
+def _group_help(word: str) -> str:
+    subs = [c for c in COMMANDS if c.words[0] == word]
+    lines = [f"usage: genima {word} <subcommand> ...", "", "subcommands:"]
+    lines += [f"  {' '.join(c.words):<22} {c.help}" for c in subs]
+    return "\n".join(lines)
+
+
+def _config_show(args: list[str]) -> int:
+    from genima.config import load_config, resolved_yaml
+
+    cmd, rest = _find(args)
+    if cmd is None or cmd.section is None or not args or args[0] in ("-h", "--help"):
+        print("usage: genima config show <command> [--config FILE] [key=value ...]")
+        return 0 if args and args[0] in ("-h", "--help") else 2
+    ns = _leaf_parser(cmd).parse_args(rest)
+    print(resolved_yaml(load_config(cmd.section, ns.config, ns.overrides)), end="")
+    return 0
+
+
+def dispatch(argv: list[str]) -> int:
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(_top_help())
+        return 0 if argv else 2
+    if argv[0] in ("-V", "--version"):
+        print(__version__)
+        return 0
+    if argv[:2] == ["config", "show"]:
+        return _config_show(argv[2:])
+    cmd, rest = _find(argv)
+    if cmd is None:
+        groups = {c.words[0] for c in COMMANDS if len(c.words) > 1}
+        if argv[0] in groups:
+            print(_group_help(argv[0]))
+            return 0 if argv[1:2] in (["-h"], ["--help"]) else 2
+        print(f"genima: unknown command '{argv[0]}'\n\n{_top_help()}", file=sys.stderr)
+        return 2
+    ns = _leaf_parser(cmd).parse_args(rest)
+    handler = _load(cmd.target)
+    if cmd.section is None:
+        return int(handler(ns.path) or 0)
+    from genima.config import load_config
+
+    return int(handler(load_config(cmd.section, ns.config, ns.overrides)) or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from genima.errors import GenimaError
+
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        code = dispatch(argv)
+    except (GenimaError, FileNotFoundError) as exc:
+        if os.environ.get("GENIMA_DEBUG"):
+            raise
+        print(f"genima: error: {exc}", file=sys.stderr)
+        code = getattr(exc, "exit_code", 1)
+    except KeyboardInterrupt:
+        print("genima: interrupted; rerun the same command to resume", file=sys.stderr)
+        code = 130
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,268 @@
+"""Episode store: one folder per dataset, one chunked, compressed HDF5 file per episode.
+
+Why HDF5 per episode (docs/decisions.md): each episode file is written under a temporary name and renamed
+when complete, so an interrupted writer never leaves half an episode and never touches earlier ones;
+appending a dataset is adding files; images are chunked one (step, view) per chunk and compressed with Zstd,
+so reading one (episode, step, view) decompresses ~one image; Fletcher-32 checksums per chunk let
+``genima data validate`` find corrupted bytes, and a truncated file fails to open.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import h5py
+import hdf5plugin
+import numpy as np
+
+from genima.constants import check_view_order
+from genima.data.schema import DatasetInfo, Episode, EpisodeKey, SchemaError
+from genima.fileio import atomic_path, read_json, write_json
+
+DATASET_FILE = "dataset.json"
+EPISODES_DIR = "episodes"
+_TASK_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
+
+
+def _compression(clevel: int = 9) -> dict[str, Any]:
+    return {**hdf5plugin.Zstd(clevel=clevel), "fletcher32": True}
+
+
+def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
+    """One step per chunk; images additionally one view per chunk (random access to a single view)."""
+    if len(shape) == 4 and shape[-1] in (3, 4):  # (V, H, W, C) images
+        return (1, 1, *shape[1:])
+    return (1, *shape)
+
+
+class EpisodeWriter:
+    """Streams the steps of one episode into a temporary file; :meth:`commit` renames it into place.
+
+    Use as a context manager: an exception inside the block discards the temporary file, and the
+    dataset keeps only complete episodes.
+    """
+
+    def __init__(self, store: EpisodeStore, key: EpisodeKey, meta: dict[str, Any],
+                 static: dict[str, np.ndarray] | None = None):
+        self.store, self.key, self.meta = store, key, dict(meta)
+        self._ctx = atomic_path(store.path(key))
+        self._tmp = self._ctx.__enter__()
+        self._file = h5py.File(self._tmp, "w")
+        self._num_steps = 0
+        for name, arr in (static or {}).items():
+            arr = np.asarray(arr)
+            self._file.create_dataset(name, data=arr, **_compression())
+            self._file[name].attrs["per_step"] = False
+
+    def append(self, **step: Any) -> None:
+        """Add one step: each keyword is one array of this step (all steps must give the same names)."""
+        if self._num_steps == 0:
+            for name, value in step.items():
+                arr = np.asarray(value)
+                ds = self._file.create_dataset(name, shape=(0, *arr.shape), maxshape=(None, *arr.shape),
+                                               dtype=arr.dtype, chunks=_chunks(name, arr.shape), **_compression())
+                ds.attrs["per_step"] = True
+        per_step = [n for n in self._file if self._file[n].attrs["per_step"]]
+        if sorted(step) != sorted(per_step):
+            raise SchemaError(f"episode {self.key}: step arrays {sorted(step)} differ from the first step's "
+                              f"{sorted(per_step)}")
+        for name, value in step.items():
+            ds = self._file[name]
+            arr = np.asarray(value)
+            if arr.shape != ds.shape[1:]:
+                raise SchemaError(f"episode {self.key}, array '{name}': step shape {arr.shape} != {ds.shape[1:]}")
+            ds.resize(self._num_steps + 1, axis=0)
+            ds[self._num_steps] = arr
+        self._num_steps += 1
+
+    def extend(self, **arrays: Any) -> None:
+        """Add many steps at once (arrays with a leading step axis)."""
+        lengths = {len(v) for v in arrays.values()}
+        if len(lengths) != 1:
+            raise SchemaError(f"episode {self.key}: arrays of different lengths {lengths}")
+        for t in range(lengths.pop()):
+            self.append(**{k: v[t] for k, v in arrays.items()})
+
+    def commit(self) -> Path:
+        if self._num_steps == 0:
+            self.abort()
+            raise SchemaError(f"episode {self.key}: no steps written")
+        self._file.attrs["meta"] = json.dumps(self.meta)
+        self._file.attrs["num_steps"] = self._num_steps
+        self._file.attrs["complete"] = True
+        self._file.close()
+        self._ctx.__exit__(None, None, None)
+        return self.store.path(self.key)
+
+    def abort(self) -> None:
+        try:
+            self._file.close()
+        finally:
+            if self._tmp.exists():
+                self._tmp.unlink()
+
+    def __enter__(self) -> EpisodeWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
+
+
+class EpisodeReader:
+    """Lazy access to one episode file: ``reader["rgb"][t, v]`` reads one chunk, not the episode."""
+
+    def __init__(self, path: Path, key: EpisodeKey):
+        self.path, self.key = path, key
+        try:
+            self._file = h5py.File(path, "r")
+        except OSError as exc:
+            raise SchemaError(f"episode {key} ({path}): cannot be opened, truncated or corrupted ({exc})") from None
+        if not self._file.attrs.get("complete", False):
+            self._file.close()
+            raise SchemaError(f"episode {key} ({path}): not marked complete")
+        self.meta: dict[str, Any] = json.loads(self._file.attrs["meta"])
+        self.num_steps = int(self._file.attrs["num_steps"])
+
+    def __getitem__(self, name: str) -> h5py.Dataset:
+        if name not in self._file:
+            raise SchemaError(f"episode {self.key} ({self.path}): no array '{name}'; has {sorted(self._file)}")
+        return self._file[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._file
+
+    def names(self) -> list[str]:
+        return sorted(self._file)
+
+    def read_all(self) -> dict[str, np.ndarray]:
+        return {name: self._file[name][()] for name in self._file}
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> EpisodeReader:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class EpisodeStore:
+    """A dataset of episodes. ``EpisodeStore.create(...)`` makes or appends; ``EpisodeStore(root)`` opens."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        info_path = self.root / DATASET_FILE
+        if not info_path.is_file():
+            raise FileNotFoundError(f"{self.root}: not a genima dataset (no {DATASET_FILE})")
+        self.info = DatasetInfo.from_dict(read_json(info_path), str(info_path))
+        check_view_order(self.info.view_order, str(info_path))
+
+    @classmethod
+    def create(cls, root: str | Path, info: DatasetInfo) -> EpisodeStore:
+        """Create a dataset, or open an existing one for appending if its metadata is compatible."""
+        root = Path(root)
+        info_path = root / DATASET_FILE
+        if info_path.is_file():
+            store = cls(root)
+            mine, theirs = info.to_dict(), store.info.to_dict()
+            for k in ("kind", "fps", "view_order", "image_size", "link_names"):
+                if mine[k] != theirs[k]:
+                    raise SchemaError(f"{info_path}: cannot append, '{k}' is {theirs[k]!r} here but {mine[k]!r} "
+                                      "in the new data; use another out_dir")
+            return store
+        (root / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
+        write_json(info_path, info.to_dict())
+        return cls(root)
+
+    def update_extra(self, **extra: Any) -> None:
+        """Merge keys into ``info.extra`` and rewrite ``dataset.json`` atomically."""
+        self.info.extra.update(extra)
+        write_json(self.root / DATASET_FILE, self.info.to_dict())
+
+    def path(self, key: EpisodeKey) -> Path:
+        if not _TASK_RE.match(key.task):
+            raise ValueError(f"invalid task name for an episode key: {key.task!r}")
+        return self.root / EPISODES_DIR / key.task / f"{key.index:06d}.h5"
+
+    def __contains__(self, key: EpisodeKey) -> bool:
+        return self.path(key).is_file()
+
+    def keys(self, task: str | None = None) -> list[EpisodeKey]:
+        """Complete episodes (temporary files of interrupted writers are not listed), sorted."""
+        base = self.root / EPISODES_DIR
+        found = []
+        for task_dir in sorted(p for p in base.iterdir() if p.is_dir()) if base.is_dir() else []:
+            if task is not None and task_dir.name != task:
+                continue
+            for f in sorted(task_dir.glob("[0-9]*.h5")):
+                found.append(EpisodeKey(task_dir.name, int(f.stem)))
+        return found
+
+    def tasks(self) -> list[str]:
+        return sorted({k.task for k in self.keys()})
+
+    def __len__(self) -> int:
+        return len(self.keys())
+
+    def __iter__(self) -> Iterator[EpisodeKey]:
+        return iter(self.keys())
+
+    def writer(self, key: EpisodeKey, meta: dict[str, Any],
+               static: dict[str, np.ndarray] | None = None) -> EpisodeWriter:
+        return EpisodeWriter(self, key, meta, static)
+
+    def write(self, key: EpisodeKey, meta: dict[str, Any], per_step: dict[str, np.ndarray],
+              static: dict[str, np.ndarray] | None = None) -> Path:
+        """Write a whole episode atomically (arrays with a leading step axis)."""
+        with self.writer(key, meta, static) as w:
+            w.extend(**per_step)
+        return self.path(key)
+
+    def open(self, key: EpisodeKey) -> EpisodeReader:
+        path = self.path(key)
+        if not path.is_file():
+            raise FileNotFoundError(f"{self.root}: episode {key} not found ({path})")
+        return EpisodeReader(path, key)
+
+    def read(self, key: EpisodeKey) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        with self.open(key) as r:
+            return r.meta, r.read_all()
+
+    # --- the ``demos`` kind -------------------------------------------------------------------------------
+    def write_episode(self, key: EpisodeKey, episode: Episode) -> Path:
+        arrays = episode.arrays()
+        static = {"camera_intrinsics": arrays.pop("camera_intrinsics")}
+        return self.write(key, episode.meta(), arrays, static)
+
+    def read_episode(self, key: EpisodeKey) -> Episode:
+        meta, arrays = self.read(key)
+        try:
+            return Episode.from_parts(meta, arrays)
+        except KeyError as exc:
+            raise SchemaError(f"episode {key} ({self.path(key)}): missing {exc}") from None
+
+    def size_bytes(self) -> int:
+        return sum(f.stat().st_size for f in self.root.rglob("*") if f.is_file())
+
+
+def leftover_temporaries(root: str | Path) -> list[Path]:
+    """Temporary files of interrupted writers (safe to delete; never listed as episodes)."""
+    return sorted(p for p in Path(root).rglob(".*.tmp-*"))
+
+
+def remove_leftovers(root: str | Path) -> int:
+    n = 0
+    for p in leftover_temporaries(root):
+        if p.is_file():
+            os.unlink(p)
+            n += 1
+    return n

@@ -1,0 +1,40 @@
+"""Configs of the simulator and of `genima collect` / `genima sim preview`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from genima.cfg import subset, value
+
+PERTURBATIONS = ("object_color", "distractors", "lighting", "table_texture", "background", "camera_pose")
+
+
+@dataclass
+class SimConfig:
+    image_size: int = value(128, ge=16, help="square camera images, pixels (paper: 256)")
+    max_steps: int = value(200, ge=1, help="episode length limit at 20 Hz (paper: 200)")
+    perturb: list[str] = subset([], *PERTURBATIONS)
+
+
+@dataclass
+class CollectConfig:
+    """``genima collect``: scripted-expert demonstrations into an episode store."""
+
+    tasks: list[str] = field(default_factory=lambda: ["open_drawer", "push_button", "open_box"])
+    episodes_per_task: int = value(20, ge=1)
+    split: str = "train"
+    out_dir: str = "outputs/demos/train"
+    seed: int = 0
+    workers: int = value(2, ge=1)
+    max_attempts_factor: int = value(3, ge=1, help="give up on a task after this many attempts per episode")
+    sim: SimConfig = field(default_factory=SimConfig)
+
+
+@dataclass
+class PreviewConfig:
+    """``genima sim preview``: a PNG of the four views of one task and seed."""
+
+    task: str = "open_drawer"
+    seed: int = 0
+    out: str = "preview.png"
+    sim: SimConfig = field(default_factory=SimConfig)
