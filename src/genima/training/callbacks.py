@@ -1,0 +1,86 @@
+"""Callbacks used by every training stage: exact-resume RNG state, non-finite loss guard, metrics JSON."""
+
+from __future__ import annotations
+
+import math
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from lightning.pytorch import Callback, LightningModule, Trainer
+
+from genima.errors import GenimaError
+from genima.fileio import write_json
+
+
+class NonFiniteLossError(GenimaError):
+    pass
+
+
+def guard_loss(module: LightningModule, loss: torch.Tensor) -> torch.Tensor | None:
+    """Return ``loss``, or ``None`` when it is not finite: Lightning then skips that optimizer step.
+
+    Skipped steps are counted (``train/nonfinite_skipped``); after ``max_nonfinite_in_a_row`` in a row
+    training stops with a clear message (set by :func:`genima.training.fit`, default 20).
+    """
+    state = module.__dict__.setdefault("_nonfinite", {"in_a_row": 0, "total": 0})
+    if torch.isfinite(loss).all():
+        state["in_a_row"] = 0
+        return loss
+    state["in_a_row"] += 1
+    state["total"] += 1
+    module.log("train/nonfinite_skipped", float(state["total"]), on_step=True, prog_bar=False)
+    limit = getattr(module, "max_nonfinite_in_a_row", 20)
+    if state["in_a_row"] >= limit:
+        step = module.trainer.global_step if module._trainer is not None else -1
+        raise NonFiniteLossError(
+            f"training stopped at step {step}: {state['in_a_row']} non-finite losses in a row "
+            "(lower the learning rate, check the data, or use another precision)"
+        )
+    return None
+
+
+class RNGStateCallback(Callback):
+    """Saves Python/numpy/torch RNG states in each checkpoint and restores them right before the first
+    training batch after a resume, so a resumed run draws the same dropout masks and augmentations."""
+
+    def __init__(self) -> None:
+        self._pending: dict[str, Any] | None = None
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._pending = state_dict
+
+    def on_train_batch_start(self, trainer: Trainer, pl_module: LightningModule, batch: Any, batch_idx: int) -> None:
+        if self._pending is not None:
+            random.setstate(self._pending["python"])
+            np.random.set_state(self._pending["numpy"])
+            torch.set_rng_state(self._pending["torch"])
+            self._pending = None
+
+
+class MetricsJSONCallback(Callback):
+    """Writes the last logged scalar metrics to ``out_dir/metrics.json`` (what ``dvc metrics`` reads)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def _write(self, trainer: Trainer) -> None:
+        if not trainer.is_global_zero:
+            return
+        metrics: dict[str, Any] = {"step": int(trainer.global_step)}
+        for k, v in trainer.callback_metrics.items():
+            f = float(v)
+            metrics[k] = f if math.isfinite(f) else None
+        write_json(self.path, metrics)
+
+    def on_validation_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
+        if not trainer.sanity_checking:
+            self._write(trainer)
+
+    def on_train_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
+        self._write(trainer)

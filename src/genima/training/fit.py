@@ -1,0 +1,129 @@
+"""One training entry point for both stages: ``fit(module, train_set, val_set, trainer_cfg, out_dir, ...)``.
+
+It builds data loaders with a step-indexed sampler (exact resume, DDP-sharded), the Lightning Trainer from
+:class:`TrainerConfig` (devices, nodes, strategy, precision), loggers, atomic checkpoints and RNG-state
+callbacks, resumes from ``out_dir/checkpoints/last.ckpt``, and writes ``config.yaml``, ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from genima.fileio import write_text
+from genima.log import get_logger
+from genima.training.callbacks import MetricsJSONCallback, RNGStateCallback
+from genima.training.checkpointing import LAST, ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
+from genima.training.config import TrainerConfig
+from genima.training.sampling import StepSampler
+from genima.training.tracking import build_loggers
+
+log = get_logger(__name__)
+
+
+@dataclass
+class FitResult:
+    out_dir: Path
+    global_step: int
+    last_checkpoint: Path | None
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+def _devices(spec: str) -> int | str | list[int]:
+    spec = str(spec).strip()
+    if spec == "auto" or spec == "-1":
+        return spec if spec == "auto" else -1
+    if "," in spec:
+        return [int(x) for x in spec.split(",") if x]
+    return int(spec)
+
+
+class StepDataModule(L.LightningDataModule):
+    """Creates loaders inside the (possibly DDP) process, once rank and world size are known."""
+
+    def __init__(self, train_set: Dataset, val_set: Dataset | None, cfg: TrainerConfig, collate_fn: Any = None):
+        super().__init__()
+        self.train_set, self.val_set, self.cfg, self.collate_fn = train_set, val_set, cfg, collate_fn
+
+    def _loader(self, dataset: Dataset, sampler: Any, seed: int) -> DataLoader:
+        cfg = self.cfg
+        return DataLoader(dataset, batch_size=cfg.batch_size, sampler=sampler, num_workers=cfg.num_workers,
+                          collate_fn=self.collate_fn, persistent_workers=cfg.num_workers > 0,
+                          worker_init_fn=_worker_init, generator=torch.Generator().manual_seed(seed),
+                          drop_last=False)
+
+    def train_dataloader(self) -> DataLoader:
+        trainer = self.trainer
+        sampler = StepSampler(len(self.train_set), seed=self.cfg.seed,
+                              samples_per_step=self.cfg.batch_size * self.cfg.accumulate_grad_batches,
+                              start_step=lambda: trainer.global_step,
+                              rank=trainer.global_rank, world_size=trainer.world_size)
+        return self._loader(self.train_set, sampler, self.cfg.seed)
+
+    def val_dataloader(self) -> DataLoader | list:
+        if self.val_set is None or len(self.val_set) == 0:
+            return []
+        trainer = self.trainer
+        indices = list(range(trainer.global_rank, len(self.val_set), trainer.world_size))
+        return self._loader(self.val_set, indices, self.cfg.seed + 1)
+
+
+def _worker_init(worker_id: int) -> None:
+    from genima.seeding import limit_threads
+
+    limit_threads(1)
+
+
+def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dict[str, Any],
+                  has_val: bool, extra_callbacks: list[Any] | None = None) -> L.Trainer:
+    ckpt = ArtifactCheckpoint(dirpath=str(checkpoint_dir(out_dir)), filename="step-{step:06d}",
+                              auto_insert_metric_name=False, every_n_train_steps=cfg.checkpoint_every_n_steps,
+                              save_top_k=-1, save_last=True, save_on_train_epoch_end=False,
+                              keep_last=cfg.keep_last_checkpoints, enable_version_counter=False)
+    ckpt.CHECKPOINT_NAME_LAST = LAST
+    callbacks = [ckpt, RNGStateCallback(), MetricsJSONCallback(out_dir / "metrics.json"), *(extra_callbacks or [])]
+    show_progress = sys.stderr.isatty() or os.environ.get("GENIMA_PROGRESS") == "1"
+    return L.Trainer(
+        accelerator=cfg.accelerator, devices=_devices(cfg.devices), num_nodes=cfg.num_nodes, strategy=cfg.strategy,
+        precision=cfg.precision, max_steps=cfg.max_steps, max_epochs=-1,
+        accumulate_grad_batches=cfg.accumulate_grad_batches,
+        gradient_clip_val=cfg.gradient_clip_val or None,
+        val_check_interval=min(cfg.val_every_n_steps * cfg.accumulate_grad_batches,
+                               cfg.max_steps * cfg.accumulate_grad_batches) if has_val else None,
+        check_val_every_n_epoch=None if has_val else 1,
+        limit_val_batches=None if has_val else 0,
+        num_sanity_val_steps=0, log_every_n_steps=cfg.log_every_n_steps,
+        logger=build_loggers(cfg.tracking, out_dir, stage, run_config) or False,
+        callbacks=callbacks, plugins=[AtomicCheckpointIO()], enable_progress_bar=show_progress,
+        enable_model_summary=False, use_distributed_sampler=False, default_root_dir=str(out_dir),
+        deterministic=False,
+    )
+
+
+def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, cfg: TrainerConfig,
+        out_dir: str | Path, stage: str, run_config: dict[str, Any], collate_fn: Any = None,
+        extra_callbacks: list[Any] | None = None) -> FitResult:
+    """Train ``module`` for ``cfg.max_steps`` optimizer steps, resuming from ``out_dir`` when possible."""
+    from omegaconf import OmegaConf
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    write_text(out_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(run_config)))
+    module.max_nonfinite_in_a_row = cfg.max_nonfinite_in_a_row
+    data = StepDataModule(train_set, val_set, cfg, collate_fn)
+    has_val = val_set is not None and len(val_set) > 0
+    trainer = build_trainer(cfg, out_dir, stage, run_config, has_val, extra_callbacks)
+    resume = last_checkpoint(out_dir) if cfg.resume else None
+    if resume is not None:
+        log.info(f"{stage}: resuming from {resume}")
+    trainer.fit(module, datamodule=data, ckpt_path=str(resume) if resume else None)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    return FitResult(out_dir, int(trainer.global_step), last_checkpoint(out_dir), metrics)

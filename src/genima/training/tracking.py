@@ -1,0 +1,71 @@
+"""Experiment tracking: wandb (offline unless the user configured online) plus a local CSV or DVCLive log.
+
+Run names carry the DVC experiment name when running under ``dvc exp run``; the resolved config and the
+git / DVC revision are logged with every run and written to ``out_dir/run_info.json``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from genima.fileio import write_json
+from genima.training.config import TrackingConfig
+
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def revision_info() -> dict[str, Any]:
+    """Git commit, dirty flag and DVC experiment variables of the current run."""
+    return {
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "dvc_exp_name": os.environ.get("DVC_EXP_NAME", ""),
+        "dvc_exp_baseline_rev": os.environ.get("DVC_EXP_BASELINE_REV", ""),
+    }
+
+
+def run_name(cfg: TrackingConfig, stage: str) -> str:
+    if cfg.run_name:
+        return cfg.run_name
+    exp = os.environ.get("DVC_EXP_NAME", "")
+    return f"{exp}-{stage}" if exp else stage
+
+
+def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_config: dict[str, Any]) -> list[Any]:
+    """Lightning loggers for one training stage, and ``run_info.json`` beside the outputs."""
+    out_dir = Path(out_dir)
+    info = {"stage": stage, "run_name": run_name(cfg, stage), **revision_info()}
+    write_json(out_dir / "run_info.json", info)
+    loggers: list[Any] = []
+    if cfg.local == "csv":
+        from lightning.pytorch.loggers import CSVLogger
+
+        loggers.append(CSVLogger(save_dir=str(out_dir), name="logs"))  # logs/version_N per (re)start
+    elif cfg.local == "dvclive":
+        from dvclive.lightning import DVCLiveLogger
+
+        loggers.append(DVCLiveLogger(dir=str(out_dir / "dvclive"), save_dvc_exp=False, dvcyaml=None))
+    if cfg.wandb != "disabled":
+        from lightning.pytorch.loggers import WandbLogger
+
+        mode = cfg.wandb
+        if mode == "online" and not (os.environ.get("WANDB_API_KEY") or _has_netrc_key()):
+            mode = "offline"
+        loggers.append(WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir),
+                                   mode=mode, config={**run_config, "revision": info}, log_model=False))
+    for logger in loggers[:1] if cfg.local != "none" else []:
+        logger.log_hyperparams({"config": run_config, "revision": info})
+    return loggers
+
+
+def _has_netrc_key() -> bool:
+    netrc = Path.home() / ".netrc"
+    return netrc.is_file() and "api.wandb.ai" in netrc.read_text(errors="ignore")
