@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Set up (with dev tools) and run the whole test suite, slow end-to-end tests included, then lint.
+# Pass pytest arguments to narrow it, e.g. scripts/test.sh -m "not slow" tests/data
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh --dev
+export WANDB_MODE=offline WANDB_SILENT=true HF_HUB_OFFLINE=1 MUJOCO_GL=egl PYOPENGL_PLATFORM=egl
+.venv/bin/ruff check src tests
+exec .venv/bin/python -m pytest -q --timeout=900 "$@"
