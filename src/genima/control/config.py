@@ -1,4 +1,8 @@
-"""Controller configs (ACT, Diffusion Policy) and `genima train controller`."""
+"""Controller configs (ACT, Diffusion Policy) and `genima train controller`.
+
+Defaults are the ``tiny`` CPU profile (a few CPU minutes on 64x64 views); ``configs/paper.yaml`` holds the
+paper's settings (appendix, "Controller hyperparameters" and "Diffusion Policy hyperparameters").
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,90 @@ from dataclasses import dataclass, field
 from genima.cfg import choice, value
 from genima.training.config import TrainerConfig
 
+#: Sub-folder of the render output root read for each ``controller.inputs`` value.
+INPUT_FOLDERS: dict[str, str] = {
+    "genima": "controller",
+    "full_context": "controller_full_context",
+    "rgb": "controller_rgb",
+}
+
+
+@dataclass
+class LanguageConfig:
+    """Goal text -> one embedding vector (FiLM and the language token consume it)."""
+
+    encoder: str = choice("hashed", "hashed", "clip",
+                          help="hashed: offline hashed word/char-n-gram features, no download; "
+                               "clip: CLIP text tower (needs the weights)")
+    clip_model: str = "openai/clip-vit-base-patch32"  # hub id or local folder with the text tower + tokenizer
+    dim: int = value(256, ge=8, help="embedding size of the hashed encoder (clip: fixed by the model)")
+
+
+@dataclass
+class VisionConfig:
+    """ResNet-18 per view, shared weights, FiLM on layers 2-4 (MT-ACT; paper §2.2)."""
+
+    pretrained_backbone: bool = False  # ImageNet weights (torchvision download); paper: true
+    norm: str = choice("auto", "auto", "frozen_bn", "group_norm",
+                       help="auto: frozen batch norm with pretrained weights, group norm from random init")
+    width: int = value(64, ge=8, help="channels of the first ResNet-18 stage (64 = torchvision's ResNet-18; "
+                                       "smaller widths only without pretrained weights)")
+
+
+@dataclass
+class ActConfig:
+    """ACT (Zhao et al. 2023) as the paper modifies it (appendix "ACT Overview")."""
+
+    hidden_dim: int = value(64, ge=8)
+    num_heads: int = value(4, ge=1)
+    enc_layers: int = value(2, ge=1)
+    dec_layers: int = value(2, ge=1)
+    vae_enc_layers: int = value(2, ge=1, help="layers of the CVAE encoder (ACT uses enc_layers)")
+    ff_dim: int = value(256, ge=8)
+    dropout: float = value(0.1, ge=0.0, le=1.0)
+    latent_dim: int = value(32, ge=1)
+    kl_weight: float = value(10.0, ge=0.0)
+    gripper_weight: float = value(0.05, ge=0.0, help="weight of the gripper BCE loss (official code: 0.05)")
+    proprio_dropout: float = value(0.3, ge=0.0, le=1.0)
+
+
+@dataclass
+class DiffusionPolicyConfig:
+    """Diffusion Policy (Chi et al. 2023): 1-D conditional UNet over the action chunk, DDPM."""
+
+    down_dims: list[int] = value([32, 64], help="channels per UNet level; chunk_size must divide by 2^(levels-1)")
+    kernel_size: int = value(5, ge=1)
+    num_groups: int = value(8, ge=1)
+    step_embed_dim: int = value(64, ge=8)
+    view_feature_dim: int = value(64, ge=8, help="per-view image feature after pooling")
+    train_steps: int = value(50, ge=1)
+    inference_steps: int = value(50, ge=1)
+    beta_schedule: str = choice("squaredcos_cap_v2", "squaredcos_cap_v2", "linear", "scaled_linear")
+    inference_seed: int = 0  # fixed noise at inference: same input, same actions
+
+
+@dataclass
+class AugmentConfig:
+    """Image augmentations (paper appendix; official-implementation-notes.md), torchvision transforms v2."""
+
+    enabled: bool = True
+    p: float = value(0.5, ge=0.0, le=1.0, help="probability of each of elastic, colour jitter, random crop")
+    elastic_alpha: float = value(80.0, ge=0.0)
+    elastic_sigma: float = value(10.0, gt=0.0)
+    brightness: float = value(0.2, ge=0.0)
+    contrast: float = value(0.2, ge=0.0)
+    saturation: float = value(0.1, ge=0.0)
+    hue: float = value(0.05, ge=0.0, le=0.5)
+    crop_padding: int = value(4, ge=0)
+    noise_std: float = value(5.0 / 255.0, ge=0.0, help="Gaussian noise, always applied")
+
+
+@dataclass
+class OptimConfig:
+    lr: float = value(1e-3, gt=0.0)
+    backbone_lr: float = value(1e-3, gt=0.0)
+    weight_decay: float = value(1e-4, ge=0.0)
+
 
 @dataclass
 class ControllerConfig:
@@ -14,12 +102,22 @@ class ControllerConfig:
     inputs: str = choice("genima", "genima", "full_context", "rgb",
                          help="genima: spheres over random backgrounds; full_context: spheres over the observation;"
                               " rgb: raw observation (the ACT / Diffusion Policy baselines)")
-    chunk_size: int = value(20, ge=1)
+    chunk_size: int = value(20, ge=1, help="actions per prediction (paper: ACT 20, Diffusion Policy 16)")
+    temporal_ensemble: bool = False  # paper appendix: off (it over-smooths); the eval agent may turn it on
+    ensemble_m: float = value(0.01, ge=0.0, help="temporal ensembling weight w_i = exp(-m * i)")
+    language: LanguageConfig = field(default_factory=LanguageConfig)
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    act: ActConfig = field(default_factory=ActConfig)
+    diffusion_policy: DiffusionPolicyConfig = field(default_factory=DiffusionPolicyConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
 
 
 @dataclass
 class TrainControllerConfig:
-    data: str = "outputs/targets"
+    data: str = "outputs/targets"  # render output root; reads data/<controller|controller_full_context|controller_rgb>
     out_dir: str = "outputs/checkpoints/controller"
+    val_fraction: float = value(0.1, ge=0.0, lt=1.0, help="episodes held out for validation (at least one "
+                                                            "when there are two or more episodes and this > 0)")
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)

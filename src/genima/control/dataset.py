@@ -1,0 +1,145 @@
+"""Training samples of the controller: a sliding window over every step of every episode of a
+``controller_samples`` store (paper appendix, "Sliding window sampling").
+
+Item ``i`` is (episode, step t): the views of step t (spheres of step min(t+K, T-1) over random backgrounds,
+over the observation, or the plain observation, depending on the store), the joint state and gripper of
+step t, the goal embedding, and the action chunk t..t+K-1 with its padding mask
+(:func:`genima.data.windows.action_chunk`). Views are read one step at a time through the store's reader;
+each worker process keeps its own open readers (h5py handles are not shared across processes).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from genima.constants import ACTION_DIM, NUM_JOINTS
+from genima.control.augment import augment_views, build_augment
+from genima.control.config import AugmentConfig
+from genima.data.schema import EpisodeKey, SchemaError
+from genima.data.store import EpisodeReader, EpisodeStore
+from genima.data.windows import action_chunk
+
+CONTROLLER_KIND = "controller_samples"
+REQUIRED_ARRAYS = ("views", "joint_positions", "gripper_open", "actions")
+
+
+@dataclass(frozen=True)
+class EpisodeIndex:
+    key: EpisodeKey
+    num_steps: int
+    goal: str
+
+
+def open_controller_store(root: str | Path) -> EpisodeStore:
+    """Open a ``controller_samples`` store, refusing other kinds with the path in the message."""
+    store = EpisodeStore(root)
+    if store.info.kind != CONTROLLER_KIND:
+        raise SchemaError(f"{store.root}: dataset kind is '{store.info.kind}', expected '{CONTROLLER_KIND}' "
+                          "(written by `genima render`)")
+    if len(store) == 0:
+        raise SchemaError(f"{store.root}: no episodes")
+    return store
+
+
+def index_episodes(store: EpisodeStore, keys: list[EpisodeKey]) -> tuple[list[EpisodeIndex], int, int]:
+    """Check each episode's arrays; return the index, the number of views and the view size."""
+    index, shape = [], None
+    for key in keys:
+        with store.open(key) as r:
+            missing = [n for n in REQUIRED_ARRAYS if n not in r]
+            if missing:
+                raise SchemaError(f"{store.root}: episode {key}: missing arrays {missing}; has {r.names()}")
+            views = r["views"]
+            if views.ndim != 5 or views.shape[-1] != 3 or views.shape[2] != views.shape[3] or views.dtype != np.uint8:
+                raise SchemaError(f"{store.root}: episode {key}: 'views' is {views.dtype}{views.shape}, expected "
+                                  "uint8 (T, V, s, s, 3)")
+            if shape is not None and views.shape[1:] != shape:
+                raise SchemaError(f"{store.root}: episode {key}: views of shape {views.shape[1:]}, other episodes "
+                                  f"have {shape}")
+            shape = views.shape[1:]
+            for name, trail in (("joint_positions", (NUM_JOINTS,)), ("gripper_open", ()), ("actions", (ACTION_DIM,))):
+                if r[name].shape != (r.num_steps, *trail):
+                    raise SchemaError(f"{store.root}: episode {key}: '{name}' has shape {r[name].shape}, expected "
+                                      f"{(r.num_steps, *trail)}")
+            goal = r.meta.get("goal")
+            if not isinstance(goal, str):
+                raise SchemaError(f"{store.root}: episode {key}: meta has no 'goal' text")
+            index.append(EpisodeIndex(key, r.num_steps, goal))
+    if shape is None:
+        raise SchemaError(f"{store.root}: no episodes selected")
+    return index, int(shape[0]), int(shape[1])
+
+
+class ControllerDataset(Dataset):
+    """Map-style dataset of sliding windows; items are dicts of tensors (see module docstring)."""
+
+    def __init__(self, root: str | Path, keys: list[EpisodeKey], chunk_size: int,
+                 goal_embeddings: dict[str, np.ndarray], augment: AugmentConfig | None = None):
+        self.root = Path(root)
+        store = open_controller_store(self.root)
+        self.episodes, self.num_views, self.view_size = index_episodes(store, keys)
+        missing = sorted({e.goal for e in self.episodes} - set(goal_embeddings))
+        if missing:
+            raise ValueError(f"no language embedding for goals {missing}")
+        self.goal_embeddings = {g: np.asarray(v, np.float32) for g, v in goal_embeddings.items()}
+        self.chunk_size = chunk_size
+        self.augment_cfg = augment
+        self.items = np.array([(e, t) for e, ep in enumerate(self.episodes) for t in range(ep.num_steps)],
+                              dtype=np.int64).reshape(-1, 2)
+        self._reset_worker_state()
+
+    def _reset_worker_state(self) -> None:
+        self._pid = os.getpid()
+        self._store: EpisodeStore | None = None
+        self._readers: dict[int, EpisodeReader] = {}
+        self._arrays: dict[int, dict[str, np.ndarray]] = {}
+        self._transform = build_augment(self.augment_cfg, self.view_size) if self.augment_cfg else None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.update(_store=None, _readers={}, _arrays={}, _transform=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._reset_worker_state()
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def _episode(self, e: int) -> tuple[EpisodeReader, dict[str, np.ndarray]]:
+        if os.getpid() != self._pid:  # forked worker: never use the parent's handles
+            self._reset_worker_state()
+        if e not in self._readers:
+            if self._store is None:
+                self._store = EpisodeStore(self.root)
+            reader = self._store.open(self.episodes[e].key)
+            self._readers[e] = reader
+            self._arrays[e] = {n: reader[n][()] for n in ("joint_positions", "gripper_open", "actions")}
+        return self._readers[e], self._arrays[e]
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        e, t = (int(x) for x in self.items[i])
+        reader, arrays = self._episode(e)
+        views = torch.from_numpy(reader["views"][t]).permute(0, 3, 1, 2).float().div_(255.0)
+        views = augment_views(views, self._transform)
+        chunk, mask = action_chunk(arrays["actions"], t, self.chunk_size)
+        return {
+            "views": views,
+            "joints": torch.from_numpy(arrays["joint_positions"][t].astype(np.float32)),
+            "gripper": torch.tensor(float(arrays["gripper_open"][t]), dtype=torch.float32),
+            "language": torch.from_numpy(self.goal_embeddings[self.episodes[e].goal]),
+            "actions": torch.from_numpy(chunk.astype(np.float32)),
+            "mask": torch.from_numpy(mask),
+        }
+
+    def close(self) -> None:
+        for r in self._readers.values():
+            r.close()
+        self._readers.clear()

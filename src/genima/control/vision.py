@@ -1,0 +1,132 @@
+"""Image encoder shared by ACT and Diffusion Policy: ResNet-18 with FiLM language conditioning.
+
+Paper §2.2 / MT-ACT: an ImageNet ResNet-18 per view (one set of weights for all views, so the views of a
+batch go through the backbone in one call), frozen batch norm, and FiLM (Perez et al. 2018) after ResNet
+layers 2, 3 and 4: ``x <- (1 + gamma(lang)) * x + beta(lang)`` per channel.
+
+The network is torchvision's ResNet-18 layout built from torchvision's ``BasicBlock`` with the same module
+names, so ImageNet weights load into it unchanged; ``width`` < 64 shrinks every stage for the CPU profile
+(random initialisation only). Frozen batch norm with random statistics would be an identity, so from random
+initialisation the default norm is group norm (as Diffusion Policy does).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import nn
+from torchvision.models.resnet import BasicBlock
+from torchvision.ops import FrozenBatchNorm2d
+
+from genima.errors import GenimaError
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+FILM_LAYERS = ("layer2", "layer3", "layer4")
+
+
+class BackboneError(GenimaError):
+    pass
+
+
+def _norm_layer(norm: str) -> Callable[[int], nn.Module]:
+    if norm == "frozen_bn":
+        return FrozenBatchNorm2d
+    if norm == "group_norm":
+        return lambda c: nn.GroupNorm(max(1, c // 16), c)
+    raise ValueError(f"unknown norm {norm!r}")
+
+
+class FiLM(nn.Module):
+    """Feature-wise affine modulation ``(1 + gamma) * x + beta`` from a conditioning vector."""
+
+    def __init__(self, cond_dim: int, channels: int):
+        super().__init__()
+        self.proj = nn.Linear(cond_dim, 2 * channels)
+
+    def forward(self, x: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        gamma, beta = self.proj(cond).to(x.dtype)[:, :, None, None].chunk(2, dim=1)
+        return (1 + gamma) * x + beta
+
+
+class FilmResNet18(nn.Module):
+    """ResNet-18 trunk (no pooling/fc) with FiLM after layers 2-4.
+
+    ``forward(images (N, 3, H, W) float in [0, 1], cond (N, cond_dim)) -> (N, 8*width, H/32, W/32)``.
+    """
+
+    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto"):
+        super().__init__()
+        if norm == "auto":
+            norm = "frozen_bn" if pretrained else "group_norm"
+        if pretrained and width != 64:
+            raise BackboneError(f"controller.vision.width={width}: ImageNet weights exist only for width 64")
+        norm_layer = _norm_layer(norm)
+        self.out_channels = 8 * width
+        self.conv1 = nn.Conv2d(3, width, kernel_size=7, stride=2, padding=3, bias=False)
+        self.bn1 = norm_layer(width)
+        self.relu = nn.ReLU(inplace=True)
+        self.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
+        inplanes = width
+        for i, (mult, stride) in enumerate(((1, 1), (2, 2), (4, 2), (8, 2)), start=1):
+            planes = width * mult
+            downsample = None
+            if stride != 1 or inplanes != planes:
+                downsample = nn.Sequential(nn.Conv2d(inplanes, planes, 1, stride=stride, bias=False),
+                                           norm_layer(planes))
+            blocks = [BasicBlock(inplanes, planes, stride, downsample, norm_layer=norm_layer),
+                      BasicBlock(planes, planes, norm_layer=norm_layer)]
+            setattr(self, f"layer{i}", nn.Sequential(*blocks))
+            inplanes = planes
+        self.film = nn.ModuleDict({name: FiLM(cond_dim, width * m) for name, m in zip(FILM_LAYERS, (2, 4, 8),
+                                                                                       strict=True)})
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        if pretrained:
+            self._load_imagenet()
+        else:
+            for m in self.modules():
+                if isinstance(m, nn.Conv2d):
+                    nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+
+    def _load_imagenet(self) -> None:
+        from torchvision.models import ResNet18_Weights
+
+        try:
+            state = ResNet18_Weights.IMAGENET1K_V1.get_state_dict(progress=False)
+        except Exception as exc:  # network errors come in many types
+            raise BackboneError(
+                f"controller.vision.pretrained_backbone=true: cannot get the ImageNet ResNet-18 weights ({exc}); "
+                "put resnet18-f37072fd.pth into $TORCH_HOME/hub/checkpoints or set pretrained_backbone=false"
+            ) from None
+        state = {k: v for k, v in state.items() if not k.startswith("fc.")}
+        missing, unexpected = self.load_state_dict(state, strict=False)
+        missing = [k for k in missing if not k.startswith("film.")]
+        if missing or unexpected:
+            raise BackboneError(f"ImageNet ResNet-18 weights do not fit: missing {missing}, unexpected {unexpected}")
+
+    def forward(self, images: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
+        x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+        x = self.layer1(x)
+        for name in FILM_LAYERS:
+            x = self.film[name](getattr(self, name)(x), cond)
+        return x
+
+
+class MultiViewEncoder(nn.Module):
+    """All views of a batch through one backbone call: ``(B, V, 3, H, W), (B, D) -> (B, V, C, h, w)``."""
+
+    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto"):
+        super().__init__()
+        self.backbone = FilmResNet18(cond_dim, width=width, pretrained=pretrained, norm=norm)
+        self.out_channels = self.backbone.out_channels
+
+    def forward(self, views: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        B, V = views.shape[:2]
+        flat = views.flatten(0, 1)
+        if self.backbone.conv1.weight.is_contiguous(memory_format=torch.channels_last):
+            flat = flat.contiguous(memory_format=torch.channels_last)
+        feats = self.backbone(flat, cond.repeat_interleave(V, dim=0))
+        return feats.reshape(B, V, *feats.shape[1:])
