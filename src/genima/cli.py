@@ -81,6 +81,8 @@ def _leaf_parser(cmd: Command) -> argparse.ArgumentParser:
     )
     p.add_argument("--config", action="append", default=[], metavar="FILE",
                    help="profile YAML (e.g. configs/paper.yaml, params.yaml); may repeat, merged in order")
+    p.add_argument("--section", default=cmd.section, metavar="NAME",
+                   help=f"read another section of the same kind (default: {cmd.section}), e.g. collect_val")
     p.add_argument("overrides", nargs="*", metavar="key=value")
     return p
 
@@ -110,8 +112,19 @@ def _config_show(args: list[str]) -> int:
         print("usage: genima config show <command> [--config FILE] [key=value ...]")
         return 0 if args and args[0] in ("-h", "--help") else 2
     ns = _leaf_parser(cmd).parse_args(rest)
-    print(resolved_yaml(load_config(cmd.section, ns.config, ns.overrides)), end="")
+    print(resolved_yaml(load_config(_section(cmd, ns.section), ns.config, ns.overrides)), end="")
     return 0
+
+
+def _section(cmd: Command, requested: str) -> str:
+    from genima.config import ConfigError, sections_like
+
+    assert cmd.section is not None
+    allowed = sections_like(cmd.section)
+    if requested not in allowed:
+        raise ConfigError(f"--section {requested}: not a section for 'genima {' '.join(cmd.words)}'; "
+                          f"valid: {allowed}")
+    return requested
 
 
 def dispatch(argv: list[str]) -> int:
@@ -137,7 +150,7 @@ def dispatch(argv: list[str]) -> int:
         return int(handler(ns.path) or 0)
     from genima.config import load_config
 
-    return int(handler(load_config(cmd.section, ns.config, ns.overrides)) or 0)
+    return int(handler(load_config(_section(cmd, ns.section), ns.config, ns.overrides)) or 0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -43,10 +43,11 @@ class ConfigError(GenimaError, ValueError):
 
 @dataclass
 class QuickstartConfig:
-    """``genima quickstart``: the tiny pipeline from nothing to a report, reusing finished stages."""
+    """``genima quickstart``: the tiny pipeline (``dvc repro`` of ``dvc.yaml``) from nothing to a report."""
 
-    out_dir: str = "outputs/quickstart"
-    force: bool = False
+    stages: list[str] = field(default_factory=list)  # empty: all stages up to the report
+    force: bool = False  # rerun stages even when DVC finds them up to date
+    report: str = "outputs/report/report.html"
 
 
 @dataclass
@@ -55,7 +56,13 @@ class GenimaConfig:
 
     profile: str = "tiny"
     collect: CollectConfig = field(default_factory=CollectConfig)
+    #: held-out demonstrations (``genima collect --section collect_val``): other seeds, their own folder
+    collect_val: CollectConfig = field(default_factory=lambda: CollectConfig(
+        split="val", seed=500_000, episodes_per_task=3, out_dir="outputs/demos/val"))
     render: RenderConfig = field(default_factory=RenderConfig)
+    #: targets of the held-out demonstrations, for the target-accuracy metric (``--section render_val``)
+    render_val: RenderConfig = field(default_factory=lambda: RenderConfig(
+        demos="outputs/demos/val", out_dir="outputs/targets_val"))
     train_diffusion: TrainDiffusionConfig = field(default_factory=TrainDiffusionConfig)
     train_controller: TrainControllerConfig = field(default_factory=TrainControllerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -138,6 +145,17 @@ def load_root(config_files: list[str | Path] | None = None, section: str | None 
             dot = OmegaConf.create({section: dot})
         cfg = _merge(cfg, dot, "command line")
     return cfg
+
+
+def sections_like(section: str) -> list[str]:
+    """Sections with the same schema as ``section`` (``collect`` -> ``collect``, ``collect_val``)."""
+    want = _section_types()[section]
+    return [s for s, t in _section_types().items() if t is want]
+
+
+def _section_types() -> dict[str, type]:
+    defaults = GenimaConfig()
+    return {s: type(getattr(defaults, s)) for s in SECTIONS}
 
 
 def load_config(section: str, config_files: list[str | Path] | None = None,
