@@ -1,0 +1,297 @@
+"""``genima render demos=DIR out_dir=OUT``: target spheres for every step of every demonstration.
+
+Writes one EpisodeStore per variant under ``OUT`` (``render.variants``), one output episode per demo episode
+with the same key:
+
+* ``diffusion`` (kind ``diffusion_pairs``): ``observation`` = tiled views at t, ``target`` = the same with the
+  spheres of step ``min(t+K, T-1)`` drawn on top, ``sphere_uv``/``sphere_visible`` (projected centres),
+  ``target_gripper_open``; meta carries the ``prompt`` (:func:`genima.targets.prompt.make_prompt`).
+* ``susie`` (``susie_pairs``): the same, but ``target`` = the tiled observation at ``min(t+K, T-1)``.
+* ``controller`` (``controller_samples``): ``views`` = spheres over random backgrounds (paper Fig. 3), joint
+  state and actions; ``controller_full_context``: spheres over the real observation; ``controller_rgb``: the
+  plain observation (baselines).
+
+Episodes run in parallel worker processes (one BLAS/torch thread each), each output episode is written
+atomically, an episode is skipped when every variant already holds it (resume), and results do not depend
+on the number of workers (backgrounds come from ``seed`` + episode + step).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from genima.camera import Camera
+from genima.config import save_resolved_config, to_dict
+from genima.constants import LINK_NAMES, NUM_JOINTS, VIEW_ORDER
+from genima.data.schema import DatasetInfo, EpisodeKey, SchemaError
+from genima.data.store import EpisodeStore, remove_leftovers
+from genima.errors import GenimaError
+from genima.log import get_logger, progress
+from genima.seeding import limit_threads, rng
+from genima.targets.backgrounds import BackgroundSource, FramePool
+from genima.targets.compose import background_rng, composite, spheres_over_backgrounds
+from genima.targets.config import VARIANTS, RenderConfig
+from genima.targets.prompt import PROMPT_VERSION, make_prompt
+from genima.targets.renderer import Frame, SphereRenderer, make_renderer
+from genima.targets.spheres import project_links
+from genima.targets.tiling import check_order, resize_views, tile
+
+log = get_logger("genima.render")
+
+#: Dataset kind of each output variant.
+KINDS: dict[str, str] = {"diffusion": "diffusion_pairs", "susie": "susie_pairs",
+                         "controller": "controller_samples", "controller_full_context": "controller_samples",
+                         "controller_rgb": "controller_samples"}
+#: Settings that may differ between a run and its resume without changing the outputs.
+_RESUME_FREE = ("workers", "variants", "demos", "out_dir")
+#: Frames rendered per batch (the fast renderer vectorises over a batch).
+FRAMES_PER_BATCH = 16
+
+
+class RenderError(GenimaError):
+    """Bad input or settings of ``genima render``; names the dataset, episode or key."""
+
+
+# --- input -------------------------------------------------------------------------------------------------
+def open_demos(path: str | Path) -> EpisodeStore:
+    """Open a ``demos`` dataset, refusing another kind, view order, link set or camera list."""
+    try:
+        store = EpisodeStore(path)
+    except ValueError as exc:  # view order (constants.check_view_order) or schema
+        raise RenderError(str(exc)) from None
+    src = str(Path(path) / "dataset.json")
+    if store.info.kind != "demos":
+        raise RenderError(f"{src}: kind is {store.info.kind!r}; `genima render` needs a 'demos' dataset "
+                          "(written by `genima collect`)")
+    check_order(store.info.view_order, src)
+    if tuple(store.info.link_names) != LINK_NAMES:
+        raise RenderError(f"{src}: link_names {store.info.link_names} != {list(LINK_NAMES)}")
+    names = [c.get("name") for c in store.info.cameras]
+    if names != list(VIEW_ORDER):
+        raise RenderError(f"{src}: cameras {names} do not match the view order {list(VIEW_ORDER)}")
+    return store
+
+
+_DEMO_ARRAYS = {"rgb": 5, "joint_positions": 2, "gripper_open": 1, "actions": 2, "link_poses": 4,
+                "camera_extrinsics": 4, "camera_intrinsics": 3}
+
+
+def check_demo_episode(store: EpisodeStore, key: EpisodeKey) -> int:
+    """Cheap structural check of one demo episode (opens it, reads no images); returns its step count."""
+    where = f"{store.root}: episode {key} ({store.path(key)})"
+    try:
+        with store.open(key) as r:
+            missing = [n for n in _DEMO_ARRAYS if n not in r]
+            if missing:
+                raise RenderError(f"{where}: missing arrays {missing}")
+            T, V = r.num_steps, len(VIEW_ORDER)
+            expect = {"rgb": (T, V, None, None, 3), "joint_positions": (T, NUM_JOINTS), "gripper_open": (T,),
+                      "actions": (T, NUM_JOINTS + 1), "link_poses": (T, len(LINK_NAMES), 4, 4),
+                      "camera_extrinsics": (T, V, 4, 4), "camera_intrinsics": (V, 3, 3)}
+            for name, shape in expect.items():
+                got = r[name].shape
+                if len(got) != len(shape) or any(e is not None and e != g for e, g in zip(shape, got, strict=True)):
+                    raise RenderError(f"{where}: array '{name}' has shape {got}, expected {shape}")
+            for k in ("task", "goal"):
+                if k not in r.meta:
+                    raise RenderError(f"{where}: metadata has no '{k}'")
+            if T < 1:
+                raise RenderError(f"{where}: no steps")
+            return T
+    except (OSError, KeyError) as exc:
+        raise RenderError(f"{where}: unreadable ({exc})") from None
+
+
+def build_frame_pool(store: EpisodeStore, keys: list[EpisodeKey], n: int, seed: int) -> FramePool:
+    """``n`` frames (episode, step, view) of the demos, drawn from ``seed``, for the ``frames`` backgrounds."""
+    pool = FramePool()
+    if n <= 0 or len(keys) < 2:
+        return pool
+    g = rng(seed, "frame_pool")
+    for _ in range(n):
+        key = keys[int(g.integers(0, len(keys)))]
+        with store.open(key) as r:
+            t = int(g.integers(0, r.num_steps))
+            v = int(g.integers(0, len(VIEW_ORDER)))
+            pool.frames.append(np.asarray(r["rgb"][t, v]))
+        pool.episodes.append(str(key))
+    return pool
+
+
+# --- output datasets ---------------------------------------------------------------------------------------
+def _render_settings(cfg: RenderConfig) -> dict[str, Any]:
+    d = to_dict(cfg)
+    return {k: v for k, v in d.items() if k not in _RESUME_FREE}
+
+
+def open_outputs(cfg: RenderConfig, demos: EpisodeStore) -> dict[str, EpisodeStore]:
+    """Create (or reopen for resuming) the output dataset of each variant; refuse other settings."""
+    s = cfg.view_size
+    cameras = [Camera.from_dict(c).resized(s, s).to_dict() for c in demos.info.cameras]
+    stores = {}
+    for variant in cfg.variants:
+        root = Path(cfg.out_dir) / variant
+        extra = {"variant": variant, "K": cfg.K, "view_size": s, "tiled": cfg.tiled,
+                 "spheres": to_dict(cfg.spheres), "view_order": list(VIEW_ORDER), "source": str(demos.root),
+                 "render": to_dict(cfg), "settings": _render_settings(cfg), "prompt_version": PROMPT_VERSION}
+        info = DatasetInfo(kind=KINDS[variant], fps=demos.info.fps, image_size=s, cameras=cameras, extra=extra)
+        if (root / "dataset.json").is_file():
+            store = EpisodeStore.create(root, info)
+            old = store.info.extra.get("settings")
+            if old != extra["settings"]:
+                diff = sorted(k for k in set(old or {}) | set(extra["settings"])
+                              if (old or {}).get(k) != extra["settings"].get(k))
+                raise RenderError(f"{root}: rendered earlier with other settings (differ: {diff}); "
+                                  "use another out_dir or delete this one")
+            remove_leftovers(root)
+        else:
+            store = EpisodeStore.create(root, info)
+        stores[variant] = store
+    return stores
+
+
+# --- one episode -------------------------------------------------------------------------------------------
+@dataclass
+class _Job:
+    cfg: RenderConfig
+    pool: FramePool
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(job: _Job, worker_process: bool = True) -> None:
+    if worker_process:
+        limit_threads(1)
+    _WORKER["job"] = job
+
+
+def _renderer(cfg: RenderConfig) -> SphereRenderer:
+    if "renderer" not in _WORKER:
+        _WORKER["renderer"] = make_renderer(cfg.renderer, cfg.spheres)
+    return _WORKER["renderer"]
+
+
+def step_cameras(intrinsics: np.ndarray, extrinsics: np.ndarray, image_size: int, view_size: int) -> list[Camera]:
+    """Cameras of one step at the output size (the wrist camera moves, so extrinsics are per step)."""
+    return [Camera(name, image_size, image_size, intrinsics[v], extrinsics[v]).resized(view_size, view_size)
+            for v, name in enumerate(VIEW_ORDER)]
+
+
+def render_episode(key: EpisodeKey, cfg: RenderConfig, pool: FramePool, renderer: SphereRenderer) -> int:
+    """Render every variant of one episode; all or nothing (an error discards this episode's outputs)."""
+    demos = EpisodeStore(cfg.demos)
+    where = f"{demos.root}: episode {key} ({demos.path(key)})"
+    try:
+        meta, arrays = demos.read(key)
+    except (OSError, KeyError, SchemaError) as exc:
+        raise RenderError(f"{where}: cannot be read ({exc})") from None
+    rgb = arrays["rgb"]
+    T, s, K = rgb.shape[0], cfg.view_size, cfg.K
+    obs = resize_views(rgb, s)  # (T, V, s, s, 3)
+    target_step = np.minimum(np.arange(T) + K, T - 1)
+    link_poses, grip = arrays["link_poses"], arrays["gripper_open"].astype(np.uint8)
+    intr, extr = arrays["camera_intrinsics"], arrays["camera_extrinsics"]
+    prompt = make_prompt(meta["task"], meta["goal"])
+    out_meta = {k: meta[k] for k in ("task", "variation", "goal", "seed", "success", "fps") if k in meta}
+    out_meta.update(source_episode=str(key), K=K)
+    source = BackgroundSource(cfg.backgrounds, pool)
+    stores = {v: EpisodeStore(Path(cfg.out_dir) / v) for v in cfg.variants}
+    layout = tile if cfg.tiled else (lambda views: views)
+    writers = {v: st.writer(key, {**out_meta, "prompt": prompt} if v in ("diffusion", "susie") else out_meta)
+               for v, st in stores.items()}
+    try:
+        for start in range(0, T, FRAMES_PER_BATCH):
+            steps = range(start, min(T, start + FRAMES_PER_BATCH))
+            cams = {t: step_cameras(intr, extr[t], rgb.shape[2], s) for t in steps}
+            frames = [Frame(cams[t], link_poses[target_step[t]], bool(grip[target_step[t]])) for t in steps]
+            images = renderer.render_frames(frames)
+            for t, img in zip(steps, images, strict=True):
+                tk = int(target_step[t])
+                with_spheres = composite(img.rgba, obs[t])
+                uv, vis = zip(*(project_links(c, link_poses[tk]) for c in cams[t]), strict=True)
+                pairs = {"sphere_uv": np.stack(uv), "sphere_visible": np.stack(vis),
+                         "target_gripper_open": grip[tk]}
+                state = {"joint_positions": arrays["joint_positions"][t], "gripper_open": grip[t],
+                         "actions": arrays["actions"][t]}
+                for v, w in writers.items():
+                    if v == "diffusion":
+                        w.append(observation=layout(obs[t]), target=layout(with_spheres), **pairs)
+                    elif v == "susie":
+                        w.append(observation=layout(obs[t]), target=layout(obs[tk]), **pairs)
+                    elif v == "controller":
+                        views = spheres_over_backgrounds(img.rgba, background_rng(cfg.seed, str(key), t), source,
+                                                         exclude=str(key))
+                        w.append(views=views, **state)
+                    elif v == "controller_full_context":
+                        w.append(views=with_spheres, **state)
+                    else:
+                        w.append(views=obs[t], **state)
+    except BaseException:
+        for w in writers.values():
+            w.abort()
+        raise
+    for w in writers.values():
+        w.commit()
+    return T
+
+
+def _work(key: EpisodeKey) -> tuple[EpisodeKey, int]:
+    job: _Job = _WORKER["job"]
+    return key, render_episode(key, job.cfg, job.pool, _renderer(job.cfg))
+
+
+# --- the stage ---------------------------------------------------------------------------------------------
+def run(cfg: RenderConfig) -> int:
+    bad = [v for v in cfg.variants if v not in VARIANTS]
+    if bad or not cfg.variants:
+        raise RenderError(f"render.variants: {cfg.variants} must be a non-empty subset of {list(VARIANTS)}")
+    demos = open_demos(cfg.demos)
+    keys = demos.keys()
+    if not keys:
+        raise RenderError(f"{demos.root}: no episodes to render")
+    steps = {k: check_demo_episode(demos, k) for k in keys}
+    BackgroundSource(cfg.backgrounds)  # validates the folder before any output is written
+    stores = open_outputs(cfg, demos)
+    save_resolved_config(cfg, cfg.out_dir)
+    todo = [k for k in keys if not all(k in st for st in stores.values())]
+    if len(todo) < len(keys):
+        log.info("resuming: %d of %d episodes already rendered", len(keys) - len(todo), len(keys))
+    if not todo:
+        return 0
+    needs_pool = "controller" in cfg.variants and "frames" in cfg.backgrounds.kinds and not cfg.backgrounds.folder
+    pool = build_frame_pool(demos, keys, cfg.backgrounds.frame_pool, cfg.seed) if needs_pool else FramePool()
+    job = _Job(cfg, pool)
+    t0 = time.perf_counter()
+    total = sum(steps[k] for k in todo)
+    bar = progress(total=total, desc="render", unit="step")
+    workers = min(cfg.workers, len(todo))
+    try:
+        if workers == 1:
+            _init_worker(job, worker_process=False)
+            for key in todo:
+                bar.update(_work(key)[1])
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(job,)) as p:
+                for _, n in p.imap_unordered(_work, todo):
+                    bar.update(n)
+    except BaseException:
+        for st in stores.values():  # temporaries of workers stopped mid-episode
+            remove_leftovers(st.root)
+        raise
+    finally:
+        bar.close()
+        renderer = _WORKER.pop("renderer", None)
+        if renderer is not None:
+            renderer.close()
+    dt = time.perf_counter() - t0
+    log.info("rendered %d episodes, %d steps in %.1f s (%.1f steps/s) into %s", len(todo), total, dt,
+             total / max(dt, 1e-9), cfg.out_dir)
+    return 0
