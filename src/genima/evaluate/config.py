@@ -4,22 +4,41 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from genima.cfg import choice, value
-from genima.sim.config import SimConfig
+from genima.cfg import choice, subset, value
+from genima.sim.config import PERTURBATIONS, SimConfig
+
+AGENTS = ("genima", "oracle", "expert", "act", "diffusion-policy", "susie")
 
 
 @dataclass
 class EvalConfig:
-    agent: str = choice("genima", "genima", "oracle", "expert", "act", "diffusion-policy", "susie")
+    """``genima eval``: closed-loop success of one agent on simulated tasks (paper §3, Table 1).
+
+    Evaluation seeds live in their own space (see :mod:`genima.evaluate.seeds`) and are checked against the
+    seeds of the training demos in ``train_demos``.
+    """
+
+    agent: str = choice("genima", *AGENTS)
     tasks: list[str] = field(default_factory=lambda: ["open_drawer", "push_button", "open_box"])
-    episodes: int = value(10, ge=1)
-    seed: int = 1_000_000
-    workers: int = value(2, ge=1)
+    episodes: int = value(10, ge=1, help="episodes per task (paper: 50)")
+    seed: int = value(1_000_000, ge=1_000_000, help="base of the evaluation seeds; training uses seeds < 1,000,000")
+    workers: int = value(2, ge=0, help="worker processes running episodes in parallel; 0 = in this process")
     out_dir: str = "outputs/eval/genima"
     diffusion_checkpoint: str = "outputs/checkpoints/diffusion"
     controller_checkpoint: str = "outputs/checkpoints/controller"
-    execution_horizon: int = value(20, ge=1)
+    execution_horizon: int = value(20, ge=1, help="actions executed from each chunk before re-querying (paper: 20)")
     sim: SimConfig = field(default_factory=SimConfig)
+    perturb: list[str] = subset([], *PERTURBATIONS, help="scene perturbations (paper Fig. 5), added to sim.perturb")
+    checkpoints: int = value(1, ge=1, help="average over the newest N checkpoints of each model (paper: 3)")
+    train_demos: str = value("outputs/demos/train",
+                             help="demos the models were trained on: evaluation refuses seeds they used ('' = skip)")
+    videos: int = value(2, ge=0, help="episodes per task saved as mp4 with the drawn targets, and their target PNGs")
+    retry_errors: bool = False  # on resume, run episodes recorded as errors again
+    device: str = choice("cpu", "cpu", "cuda", "auto")
+    diffusion_steps: int = value(0, ge=0, help="sampling steps of the diffusion agent; 0 = the checkpoint's default")
+    label: str = value("", help="column name in the report; default: the agent name (+ perturbations)")
+    ablation: str = value("", help="ablation group this run belongs to in the report (e.g. execution_horizon)")
+    ablation_value: str = value("", help="the value of the ablated setting in this run (e.g. 10)")
 
 
 @dataclass

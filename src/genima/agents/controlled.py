@@ -1,0 +1,216 @@
+"""Agents whose actions come from a trained controller; they differ only in the images the controller sees.
+
+* :class:`RGBAgent` (``act``, ``diffusion-policy``): the current observation (the paper's RGB baselines);
+* :class:`OracleAgent` (``oracle``): ground-truth target spheres of the scripted expert's plan, rendered the
+  way the controller's training data was (over random backgrounds, or over the observation for a
+  ``full_context`` controller), to measure the controller alone;
+* :class:`DrawnTargetsAgent` (``genima``, ``susie``): what a diffusion agent draws on the tiled current
+  views (target spheres, or a SuSIE goal image), untiled (paper §2, Fig. 2).
+
+Images are resized with :func:`genima.targets.tiling.resize_views` and tiled with
+:func:`~genima.targets.tiling.tile` / :func:`~genima.targets.tiling.untile`, the same functions
+``genima render`` used for the training data, so train and test preprocess identically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from genima.agents.base import Agent, AgentError, CheckpointMismatch, Observation
+
+#: Controller ``inputs`` each agent can drive (``genima.control.config.ControllerConfig.inputs``).
+ACCEPTED_INPUTS: dict[str, tuple[str, ...]] = {
+    "act": ("rgb",),
+    "diffusion-policy": ("rgb",),
+    "oracle": ("genima", "full_context"),
+    "genima": ("genima", "full_context"),
+    # Deviation (docs/decisions.md): our SuSIE controller is the RGB controller fed the drawn goal image; the
+    # paper trains it on goal + current observation.
+    "susie": ("rgb",),
+}
+
+
+def load_controller(path: str | Path, agent: str, device: str = "cpu") -> Any:
+    """Load a controller checkpoint and refuse one that does not fit ``agent`` (backend, inputs)."""
+    from genima.control.policy import Controller, ControllerInputError
+
+    if not Path(path).exists():
+        raise AgentError(f"controller checkpoint {path} does not exist")
+    try:
+        controller = Controller.load(path, device=device)
+    except ControllerInputError as exc:
+        raise CheckpointMismatch(f"agent '{agent}': {exc}") from None
+    accepted = ACCEPTED_INPUTS[agent]
+    if controller.inputs not in accepted:
+        raise CheckpointMismatch(
+            f"agent '{agent}' needs a controller trained on inputs {list(accepted)}, but {controller.path} was "
+            f"trained on '{controller.inputs}' (train it with controller.inputs={accepted[0]})")
+    if agent in ("act", "diffusion-policy") and controller.backend != agent:
+        raise CheckpointMismatch(f"agent '{agent}' needs a '{agent}' controller, but {controller.path} is a "
+                                 f"'{controller.backend}' controller")
+    return controller
+
+
+class ControllerAgent(Agent):
+    """Feeds :meth:`controller_views` + joint state + goal to the controller; returns its chunk."""
+
+    def __init__(self, controller: Any):
+        super().__init__()
+        self.controller = controller
+        self.goal = ""
+
+    def reset(self, goal: str) -> None:
+        self.goal = goal
+
+    def controller_views(self, observation: Observation) -> np.ndarray:
+        raise NotImplementedError
+
+    def _act(self, observation: Observation) -> np.ndarray:
+        views = self.controller_views(observation)
+        with self.timings.measure("controller"):
+            return self.controller.predict(views, observation.joint_positions, float(observation.gripper_open),
+                                           self.goal)
+
+    def describe(self) -> dict[str, Any]:
+        c = self.controller
+        return {"agent": self.name, "controller": str(c.path), "controller_backend": c.backend,
+                "controller_inputs": c.inputs, "view_size": c.view_size, "chunk_size": c.chunk_size}
+
+
+class RGBAgent(ControllerAgent):
+    """ACT / Diffusion Policy on the raw observation (paper Table 1 baselines)."""
+
+    def __init__(self, controller: Any, name: str):
+        super().__init__(controller)
+        self.name = name
+
+    def controller_views(self, observation: Observation) -> np.ndarray:
+        from genima.targets.tiling import resize_views
+
+        return resize_views(observation.views, self.controller.view_size)
+
+
+def training_render_config(controller: Any) -> tuple[Any, str]:
+    """The render config of the data the controller was trained on (spheres, backgrounds, K), and where it
+    came from; the defaults (and a note saying so) when that dataset is not at hand."""
+    from genima.config import from_dict
+    from genima.control.config import INPUT_FOLDERS
+    from genima.fileio import read_json
+    from genima.targets.config import RenderConfig
+
+    source = str(getattr(controller.module, "source", "") or "")
+    info = Path(source) / INPUT_FOLDERS.get(controller.inputs, "controller") / "dataset.json" if source else None
+    if info is not None and info.is_file():
+        render = read_json(info).get("extra", {}).get("render")
+        if render:
+            return from_dict(RenderConfig, render, str(info)), str(info)
+    return RenderConfig(), f"defaults (training data {info or '?'} not found)"
+
+
+class OracleAgent(ControllerAgent):
+    """The controller fed ground-truth target spheres: those of the scripted expert's plan ``K`` steps ahead.
+
+    The plan is made once after reset from the initial state (the demonstrations' planner); the target for
+    step t is the plan's joint command of step ``min(t+K, T) - 1`` (what the arm tracks at step t+K) drawn
+    with the sphere spec and backgrounds of the controller's training data. Backgrounds are seeded by the
+    episode seed and step, so an episode replays identically.
+    """
+
+    name = "oracle"
+    needs_env = True
+
+    def __init__(self, controller: Any):
+        super().__init__(controller)
+        from genima.targets.backgrounds import BackgroundSource
+        from genima.targets.renderer import make_renderer
+
+        self.render_cfg, self.render_source = training_render_config(controller)
+        self.K = int(self.render_cfg.K)
+        self.renderer = make_renderer(self.render_cfg.renderer, self.render_cfg.spheres)
+        self.backgrounds = BackgroundSource(self.render_cfg.backgrounds)
+        self._env: Any = None
+        self._plan: Any = None
+        self._seed = 0
+
+    def attach(self, env: Any) -> None:
+        self._env = getattr(env, "env", env)
+
+    def reset(self, goal: str) -> None:
+        super().reset(goal)
+        if self._env is None:
+            raise AgentError("the oracle agent needs the simulator: attach(env) before reset()")
+        with self.timings.measure("expert"):
+            self._plan = self._env.expert_plan()
+        self._seed = int(self._env.seed_value or 0)
+
+    def target(self, step: int) -> tuple[np.ndarray, bool]:
+        """World link poses (L, 4, 4) and gripper state of the target for ``step``."""
+        n = len(self._plan)
+        idx = int(np.clip(step + self.K - 1, 0, n - 1))
+        return self._env.link_poses_of(self._plan.joints[idx]), bool(self._plan.gripper[idx] >= 0.5)
+
+    def controller_views(self, observation: Observation) -> np.ndarray:
+        from genima.targets.compose import background_rng, composite, spheres_over_backgrounds
+        from genima.targets.stage import step_cameras
+        from genima.targets.tiling import resize_views, tile
+
+        s = self.controller.view_size
+        with self.timings.measure("render"):
+            poses, grip = self.target(observation.step)
+            cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1], s)
+            rgba = self.renderer.render(cams, poses, grip).rgba
+            if self.controller.inputs == "full_context":
+                views = composite(rgba, resize_views(observation.views, s))
+            else:
+                rng = background_rng(self._seed, f"oracle/{observation.task}", observation.step)
+                views = spheres_over_backgrounds(rgba, rng, self.backgrounds)
+            self.last_targets = tile(views)
+        return views
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), "K": self.K, "render_config": self.render_source}
+
+
+class DrawnTargetsAgent(ControllerAgent):
+    """Genima (paper §2): tile the views, the diffusion agent draws target spheres, untile, the controller
+    follows them. With a SuSIE checkpoint (``target=susie``) the drawn image is a goal image instead."""
+
+    def __init__(self, diffusion: Any, controller: Any, name: str, steps: int | None = None, seed: int = 0):
+        super().__init__(controller)
+        self.diffusion, self.name, self.steps, self.seed = diffusion, name, steps, seed
+
+    def controller_views(self, observation: Observation) -> np.ndarray:
+        from genima.targets.tiling import resize_views, tile, untile
+
+        d = self.diffusion
+        tiled = tile(resize_views(observation.views, d.view_size))
+        with self.timings.measure("diffusion"):
+            prompt = d.prompt_for(self.goal, task=observation.task or None)
+            drawn = d.draw_tiled([tiled], [prompt], self.steps, self.seed)[0]
+        self.last_targets = drawn
+        return resize_views(untile(drawn), self.controller.view_size)
+
+    def describe(self) -> dict[str, Any]:
+        d = self.diffusion
+        return {**super().describe(), "diffusion_backend": d.cfg.backend, "diffusion_target": d.cfg.target,
+                "diffusion_view_size": d.view_size, "diffusion_steps": self.steps or d.default_steps}
+
+
+def load_diffusion(path: str | Path, agent: str, device: str = "cpu") -> Any:
+    """Load a diffusion agent and refuse one that draws the wrong kind of target for ``agent``."""
+    from genima.diffusion.agent import DiffusionAgent
+
+    want = "susie" if agent == "susie" else "spheres"
+    try:
+        diffusion = DiffusionAgent.load(path, device=device)
+    except FileNotFoundError as exc:
+        raise AgentError(str(exc)) from None
+    except ValueError as exc:  # view order, stored config
+        raise CheckpointMismatch(f"agent '{agent}': {exc}") from None
+    if diffusion.cfg.target != want:
+        raise CheckpointMismatch(f"agent '{agent}' needs a diffusion checkpoint trained with diffusion.target={want}, "
+                                 f"but {path} draws '{diffusion.cfg.target}'")
+    return diffusion

@@ -1,0 +1,99 @@
+"""Report figures (matplotlib, Agg): success per task, perturbations (paper Fig. 5), ablations (Fig. 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from genima.evaluate.results import Run, Table
+from genima.fileio import atomic_path
+
+PALETTE = ["#3b6ea8", "#e07b39", "#5a9e55", "#c2464b", "#8267b3", "#8c6d5a", "#d17fb8", "#7f7f7f"]
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _ci_err(run: Run, task: str | None) -> tuple[float, float]:
+    """Lower/upper error-bar lengths (in %) of a run's task rate, or of its mean (pooled interval)."""
+    if task is None:
+        lo, hi = run.mean_ci()
+        v = run.mean
+    else:
+        t = run.tasks[task]
+        lo, hi = t.get("ci95", [0.0, 1.0])
+        v = t["success_rate"]
+    return 100 * max(0.0, v - lo), 100 * max(0.0, hi - v)
+
+
+def success_by_task(table: Table, path: Path) -> Path:
+    """Grouped bars: tasks (+ average) on x, one bar per agent, 95 % intervals as error bars."""
+    runs, rows = table.columns, table.rows
+    x = np.arange(len(rows))
+    width = 0.8 / max(1, len(runs))
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.3 * len(rows) + 1.5), 3.4))
+    for j, r in enumerate(runs):
+        vals = [100 * (v if v is not None else 0.0) for v in (row[j] for row in table.cells)]
+        errs = np.array([_ci_err(r, t if t != "average" else None) if r.rate(t) is not None or t == "average"
+                         else (0.0, 0.0) for t in rows]).T
+        ax.bar(x + (j - (len(runs) - 1) / 2) * width, vals, width, yerr=errs, capsize=2, label=r.label,
+               color=PALETTE[j % len(PALETTE)], error_kw={"elinewidth": 0.8, "alpha": 0.7})
+    ax.set_xticks(x, [t.replace("_", " ") for t in rows], rotation=20, ha="right")
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.grid(axis="y", alpha=0.3)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=8, ncols=min(4, len(runs)), loc="upper left", bbox_to_anchor=(0, 1.18))
+    return _save(fig, path)
+
+
+def perturbations(groups: dict[str, dict[str, Run]], path: Path) -> Path:
+    """Like the paper's Fig. 5: mean success without and with each perturbation, one bar per agent."""
+    cats: list[str] = []
+    for g in groups.values():
+        cats += [c for c in g if c not in cats]
+    cats = sorted(cats, key=lambda c: (c != "none", c))
+    x = np.arange(len(cats))
+    width = 0.8 / max(1, len(groups))
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.2 * len(cats) + 1.5), 3.2))
+    for j, (agent, g) in enumerate(groups.items()):
+        vals = [100 * g[c].mean if c in g else np.nan for c in cats]
+        errs = np.array([_ci_err(g[c], None) if c in g else (0.0, 0.0) for c in cats]).T
+        ax.bar(x + (j - (len(groups) - 1) / 2) * width, vals, width, yerr=errs, capsize=2, label=agent,
+               color=PALETTE[j % len(PALETTE)], error_kw={"elinewidth": 0.8, "alpha": 0.7})
+    ax.set_xticks(x, [c.replace("_", " ") for c in cats], rotation=15, ha="right")
+    ax.set_ylabel("mean success (%)")
+    ax.set_ylim(0, 105)
+    ax.grid(axis="y", alpha=0.3)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=8)
+    ax.set_title("Perturbations", fontsize=10)
+    return _save(fig, path)
+
+
+def ablation(name: str, runs: list[Run], path: Path) -> Path:
+    """Like the paper's Fig. 4: mean success over tasks for each value of one ablated setting."""
+    fig, ax = plt.subplots(figsize=(4.2, 0.45 * len(runs) + 1.2))
+    y = np.arange(len(runs))
+    vals = [100 * r.mean for r in runs]
+    errs = np.array([_ci_err(r, None) for r in runs]).T
+    ax.barh(y, vals, xerr=errs, color=PALETTE[0], capsize=2, error_kw={"elinewidth": 0.8, "alpha": 0.7})
+    for yi, v, up in zip(y, vals, errs[1], strict=True):
+        ax.text(min(v + up + 2, 97), yi, f"{v:.0f}", va="center", fontsize=8)
+    ax.set_yticks(y, [r.ablation_value or r.label for r in runs])
+    ax.invert_yaxis()
+    ax.set_xlim(0, 110)
+    ax.set_xlabel("mean success (%)")
+    ax.set_title(name.replace("_", " "), fontsize=10)
+    ax.grid(axis="x", alpha=0.3)
+    ax.spines[["top", "right"]].set_visible(False)
+    return _save(fig, path)

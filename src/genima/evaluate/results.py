@@ -1,0 +1,157 @@
+"""Reading evaluation folders and arranging them like the paper: Table 1, Fig. 5 perturbations, Fig. 4 ablations.
+
+An evaluation folder is one with an ``eval_info.json`` (written by ``genima eval``). Runs are split into
+*main* runs (no perturbation, no ablation: the columns of the success table), *perturbation* runs (compared
+with the main run of the same agent, paper Fig. 5) and *ablation* runs (grouped by ``ablation``, Fig. 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from genima.errors import GenimaError
+from genima.fileio import read_json
+
+EVAL_INFO = "eval_info.json"
+
+
+class ResultsError(GenimaError):
+    """Result folders that cannot be reported (none found, unreadable eval_info.json)."""
+
+
+@dataclass
+class Run:
+    """One evaluation: its folder, label and per-task results."""
+
+    path: Path
+    label: str
+    agent: str
+    tasks: dict[str, dict[str, Any]]
+    mean: float
+    perturb: list[str] = field(default_factory=list)
+    ablation: str = ""
+    ablation_value: str = ""
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        if self.ablation:
+            return "ablation"
+        return "perturbation" if self.perturb else "main"
+
+    def rate(self, task: str) -> float | None:
+        t = self.tasks.get(task)
+        return None if t is None or not t.get("episodes") else float(t["success_rate"])
+
+    def mean_ci(self) -> tuple[float, float]:
+        lo, hi = self.info.get("ci95_pooled", [0.0, 1.0])
+        return float(lo), float(hi)
+
+
+def find_runs(paths: list[str | Path]) -> list[Run]:
+    """Every evaluation folder at or under ``paths`` (sorted by path), labels made unique."""
+    infos: list[Path] = []
+    for p in map(Path, paths):
+        if (p / EVAL_INFO).is_file():
+            infos.append(p / EVAL_INFO)
+        elif p.is_dir():
+            infos.extend(sorted(p.rglob(EVAL_INFO)))
+        else:
+            raise ResultsError(f"results path {p} does not exist")
+    if not infos:
+        raise ResultsError(f"no {EVAL_INFO} found under {[str(p) for p in paths]}; run `genima eval` first")
+    runs = [load_run(i) for i in sorted(set(infos))]
+    seen: dict[tuple[str, str], int] = {}
+    for r in runs:  # unique within a kind (main table columns, perturbation bars, ablation bars)
+        seen[r.kind, r.label] = seen.get((r.kind, r.label), 0) + 1
+    for r in runs:
+        if seen[r.kind, r.label] > 1:
+            r.label = f"{r.label} ({r.path.name})"
+    return runs
+
+
+def load_run(info_path: Path) -> Run:
+    try:
+        info = read_json(info_path)
+        return Run(path=info_path.parent, label=str(info.get("label") or info["agent"]), agent=str(info["agent"]),
+                   tasks=dict(info["tasks"]), mean=float(info["mean_success_rate"]),
+                   perturb=list(info.get("perturb") or []), ablation=str(info.get("ablation") or ""),
+                   ablation_value=str(info.get("ablation_value") or ""), info=info)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ResultsError(f"{info_path}: not a genima eval_info.json ({exc})") from None
+
+
+def task_order(runs: list[Run]) -> list[str]:
+    order: list[str] = []
+    for r in runs:
+        order += [t for t in r.tasks if t not in order]
+    return order
+
+
+@dataclass
+class Table:
+    """The success table: rows are tasks (+ average), columns runs; ``best[row]`` = column indices in bold."""
+
+    columns: list[Run]
+    rows: list[str]
+    cells: list[list[float | None]]  # rows x columns, fractions
+    best: list[set[int]]
+
+    @classmethod
+    def build(cls, runs: list[Run]) -> Table:
+        rows = task_order(runs)
+        cells = [[r.rate(t) for r in runs] for t in rows]
+        cells.append([r.mean for r in runs])
+        best = []
+        for row in cells:
+            vals = [v for v in row if v is not None]
+            top = max(vals) if vals else None
+            best.append({i for i, v in enumerate(row) if v is not None and top is not None and abs(v - top) < 1e-12
+                         and len(runs) > 1})
+        return cls(columns=runs, rows=[*rows, "average"], cells=cells, best=best)
+
+
+def perturbation_groups(runs: list[Run]) -> dict[str, dict[str, Run]]:
+    """agent label -> {"none" | perturbation: run}, for agents with at least one perturbation run (Fig. 5)."""
+    base = {r.agent: r for r in runs if r.kind == "main"}
+    groups: dict[str, dict[str, Run]] = {}
+    for r in runs:
+        if r.kind != "perturbation":
+            continue
+        g = groups.setdefault(r.agent, {})
+        if r.agent in base:
+            g.setdefault("none", base[r.agent])
+        g["+".join(r.perturb)] = r
+    return groups
+
+
+def ablation_groups(runs: list[Run]) -> dict[str, list[Run]]:
+    """ablation name -> its runs, in the order of their values (numbers numerically)."""
+    groups: dict[str, list[Run]] = {}
+    for r in runs:
+        if r.kind == "ablation":
+            groups.setdefault(r.ablation, []).append(r)
+
+    def key(r: Run) -> tuple[int, float, str]:
+        try:
+            return 0, float(r.ablation_value), ""
+        except ValueError:
+            return 1, 0.0, r.ablation_value
+
+    return {g: sorted(rs, key=key) for g, rs in sorted(groups.items())}
+
+
+def timing_rows(runs: list[Run]) -> list[dict[str, Any]]:
+    """Mean seconds per episode spent in each part (diffusion, controller, sim ...), per run."""
+    out = []
+    for r in runs:
+        n = sum(int(t.get("episodes", 0)) for t in r.tasks.values())
+        parts: dict[str, float] = {}
+        for t in r.tasks.values():
+            for k, v in (t.get("time_s") or {}).items():
+                parts[k] = parts.get(k, 0.0) + float(v)
+        if n and parts:
+            out.append({"label": r.label, **{k: v / n for k, v in sorted(parts.items())}})
+    return out

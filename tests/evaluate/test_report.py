@@ -1,0 +1,96 @@
+"""`genima report` on synthetic evaluation folders: Table-1 bolding, perturbation/ablation figures, dvc files."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from genima.evaluate.config import ReportConfig
+from genima.evaluate.metrics import aggregate
+from genima.evaluate.report import run as report
+from genima.evaluate.results import Table, find_runs
+from genima.fileio import write_json
+
+
+def make_run(root: Path, name: str, agent: str, rates: dict[str, tuple[int, int]], perturb=(), ablation="",
+             ablation_value="", media=False) -> Path:
+    """An eval folder like `genima eval` writes: eval_info.json from per-episode records (+ a target PNG)."""
+    out = root / name
+    records = []
+    for task, (succ, n) in rates.items():
+        records += [{"task": task, "success": i < succ, "steps": 20, "reason": "success" if i < succ else "timeout",
+                     "time_s": {"controller": 0.1, "sim": 0.2}} for i in range(n)]
+    info = {"label": "", "agent": agent, "perturb": list(perturb), "ablation": ablation,
+            "ablation_value": ablation_value, "protocol": "one checkpoint", **aggregate(records, list(rates))}
+    info["label"] = agent + (f" [{'+'.join(perturb)}]" if perturb else "")
+    if media:
+        tdir = out / "targets" / "open_drawer_0000"
+        tdir.mkdir(parents=True)
+        Image.fromarray(np.full((32, 32, 3), 200, np.uint8)).save(tdir / "query_000.png")
+        info["targets"] = ["targets/open_drawer_0000"]
+    write_json(out / "eval_info.json", info)
+    return out
+
+
+def test_table_bolds_the_best_of_each_row_including_ties(tmp_path):
+    make_run(tmp_path, "g", "genima", {"open_drawer": (8, 10), "push_button": (5, 10)})
+    make_run(tmp_path, "a", "act", {"open_drawer": (9, 10), "push_button": (5, 10)})
+    runs = find_runs([tmp_path])
+    table = Table.build(runs)
+    labels = [r.label for r in table.columns]
+    assert table.rows == ["open_drawer", "push_button", "average"]
+    assert table.best[0] == {labels.index("act")}
+    assert table.best[1] == {0, 1}  # a tie: both bold
+    assert table.best[2] == {labels.index("act")}  # mean 0.7 vs 0.65
+
+
+def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
+    res = tmp_path / "results"
+    make_run(res, "genima", "genima", {"open_drawer": (8, 10), "push_button": (6, 10)}, media=True)
+    make_run(res, "act", "act", {"open_drawer": (9, 10), "push_button": (2, 10)})
+    make_run(res, "genima_light", "genima", {"open_drawer": (7, 10), "push_button": (6, 10)}, perturb=["lighting"])
+    make_run(res, "act_light", "act", {"open_drawer": (3, 10), "push_button": (1, 10)}, perturb=["lighting"])
+    for h, s in ((5, 3), (10, 6), (20, 8)):
+        make_run(res, f"eh{h}", "genima", {"open_drawer": (s, 10)}, ablation="execution_horizon",
+                 ablation_value=str(h))
+    out = tmp_path / "report"
+    assert report(ReportConfig(results=[str(res)], out_dir=str(out))) == 0
+
+    md = (out / "report.md").read_text()
+    # Table 1 layout: tasks as rows, the main agents as columns, best in bold; perturbed runs are not columns.
+    assert "| Task | act | genima |" in md
+    assert "| `open_drawer` | **90.0** | 80.0 |" in md
+    assert "| `push_button` | 20.0 | **60.0** |" in md
+    assert "| **average** | 55.0 | **70.0** |" in md
+    html = (out / "report.html").read_text()
+    assert '<td class="num best">90.0' in html and "plots/perturbations.png" in html
+    assert "plots/ablation_execution_horizon.png" in html and "media/" in html
+    for png in ("success_by_task", "perturbations", "ablation_execution_horizon"):
+        assert Image.open(out / "plots" / f"{png}.png").size[0] > 200
+    # dvc metrics: nested numbers; dvc plots: flat records in JSON and CSV.
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["genima"]["open_drawer"] == 0.8 and metrics["act"]["mean"] == 0.55
+    pert = json.loads((out / "plots" / "perturbations.json").read_text())
+    assert {"perturbation": "lighting", "agent": "act", "success": 20.0} in pert
+    assert {"perturbation": "none", "agent": "act", "success": 55.0} in pert
+    abl = list(csv.DictReader((out / "plots" / "ablation_execution_horizon.csv").open()))
+    assert [r["value"] for r in abl] == ["5", "10", "20"]  # numeric order
+    rows = json.loads((out / "plots" / "success_by_task.json").read_text())
+    assert {"task": "average", "agent": "genima", "success": 70.0} in rows
+    # A sample target image was copied next to the report.
+    assert list((out / "media").rglob("*.png"))
+
+
+def test_report_refuses_missing_results(tmp_path):
+    import pytest
+
+    from genima.evaluate.results import ResultsError
+
+    with pytest.raises(ResultsError, match=r"no eval_info\.json"):
+        report(ReportConfig(results=[str(tmp_path)], out_dir=str(tmp_path / "r")))
+    with pytest.raises(ResultsError, match="does not exist"):
+        report(ReportConfig(results=[str(tmp_path / "nope")], out_dir=str(tmp_path / "r")))
