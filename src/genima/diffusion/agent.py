@@ -1,0 +1,124 @@
+"""Inference: ``DiffusionAgent.load(checkpoint)`` and ``draw_targets(tiled_observation, goal, ...)``.
+
+A checkpoint folder (written beside every Lightning checkpoint by :meth:`DiffusionModule.save_artifacts`)
+holds the backend's diffusers folders and ``genima_diffusion.json`` (backend config, view size, view order,
+sphere spec, training prompts). ``load`` accepts that folder, a ``.ckpt`` file beside it, or a training
+``out_dir`` (its ``checkpoints/last``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from genima.config import from_dict
+from genima.constants import VIEW_ORDER
+from genima.diffusion.backends import DiffusionBackend, load_backend
+from genima.diffusion.config import DiffusionConfig, backend_default
+from genima.diffusion.module import AGENT_FILE, to_uint8
+from genima.errors import GenimaError
+from genima.fileio import read_json
+from genima.targets.prompt import make_prompt
+from genima.targets.tiling import check_order, untile
+
+
+class AgentInputError(GenimaError, ValueError):
+    """An observation or goal the agent cannot use (wrong size, untiled, unknown goal)."""
+
+
+def find_checkpoint(path: str | Path) -> Path:
+    """The agent folder for a folder, ``.ckpt`` file or training ``out_dir`` (newest = ``checkpoints/last``)."""
+    p = Path(path)
+    candidates = [p, p.with_suffix("") if p.suffix == ".ckpt" else p, p / "checkpoints" / "last", p / "last"]
+    for c in candidates:
+        if (c / AGENT_FILE).is_file():
+            return c
+    if not p.exists():
+        raise FileNotFoundError(f"diffusion checkpoint {p}: does not exist")
+    raise FileNotFoundError(f"diffusion checkpoint {p}: no {AGENT_FILE} there, in checkpoints/last/ or beside the "
+                            ".ckpt (train one with `genima train diffusion`)")
+
+
+class DiffusionAgent:
+    """Draws target spheres (or SuSIE goal images) on a tiled four-view observation."""
+
+    def __init__(self, backend: DiffusionBackend, meta: dict[str, Any], cfg: DiffusionConfig,
+                 device: str | torch.device = "cpu"):
+        self.backend = backend.to(device).eval()
+        self.meta, self.cfg, self.device = meta, cfg, torch.device(device)
+        self.view_size = int(meta["view_size"])
+        self.prompts: list[str] = list(meta.get("prompts", []))
+        self.default_steps = int(backend_default(cfg.backend, "steps", cfg.steps))
+
+    @classmethod
+    def load(cls, checkpoint: str | Path, device: str | torch.device = "cpu", tiny_vae: str | None = None,
+             compile: bool | None = None) -> DiffusionAgent:
+        """Load a trained agent; ``tiny_vae``/``compile`` override what was stored ('' turns the tiny VAE off)."""
+        folder = find_checkpoint(checkpoint)
+        meta = read_json(folder / AGENT_FILE)
+        check_order(meta.get("view_order", []), f"{folder / AGENT_FILE}")
+        cfg = from_dict(DiffusionConfig, meta["config"], str(folder / AGENT_FILE))
+        backend = load_backend(folder, cfg)
+        vae = cfg.tiny_vae if tiny_vae is None else tiny_vae
+        if vae:
+            backend.set_tiny_vae(vae, folder.parent)
+        agent = cls(backend, meta, cfg, device)
+        if cfg.compile if compile is None else compile:
+            backend.compile()
+        return agent
+
+    @property
+    def image_size(self) -> int:
+        return 2 * self.view_size
+
+    def prompt_for(self, goal: str, task: str | None = None) -> str:
+        """The training prompt for a goal: ``make_prompt(task, goal)``; without ``task``, the goal must be a
+        training prompt itself or the goal of exactly one training prompt."""
+        if task is not None:
+            return make_prompt(task, goal)
+        if goal in self.prompts:
+            return goal
+        goal_text = " ".join(str(goal).split())
+        matches = [p for p in self.prompts if p.rsplit(": ", 1)[-1] == goal_text]
+        if len(matches) == 1:
+            return matches[0]
+        raise AgentInputError(f"goal {goal!r}: {'ambiguous' if matches else 'not a training goal'}; pass task= "
+                              f"so the prompt can be built (training prompts: {self.prompts[:5]}...)")
+
+    def _check(self, tiled: np.ndarray) -> np.ndarray:
+        tiled = np.asarray(tiled)
+        want = (self.image_size, self.image_size, 3)
+        if tiled.ndim == 4 and tiled.shape[0] == len(VIEW_ORDER):
+            raise AgentInputError(f"observation has shape {tiled.shape}: untiled views; tile them first with "
+                                  "genima.targets.tiling.tile (after resize_views to "
+                                  f"{self.view_size} px)")
+        if tiled.shape != want or tiled.dtype != np.uint8:
+            raise AgentInputError(f"observation must be a tiled uint8 image of shape {want} (view size "
+                                  f"{self.view_size} from the checkpoint), got {tiled.shape} {tiled.dtype}")
+        return tiled
+
+    @torch.no_grad()
+    def draw_tiled(self, tiled_observations: Sequence[np.ndarray] | np.ndarray, prompts: Sequence[str],
+                   steps: int | None = None, seed: int = 0) -> np.ndarray:
+        """A batch: (B, 2s, 2s, 3) uint8 + B prompts -> (B, 2s, 2s, 3) uint8 tiled targets."""
+        obs = np.stack([self._check(o) for o in tiled_observations])
+        steps = self.default_steps if steps is None else int(steps)
+        if not 1 <= steps <= 1000:
+            raise AgentInputError(f"steps must be in 1..1000, got {steps}")
+        cond = torch.from_numpy(obs).to(self.device).permute(0, 3, 1, 2).float() / 127.5 - 1
+        generator = torch.Generator(self.device).manual_seed(int(seed))
+        return to_uint8(self.backend.sample(cond, list(prompts), steps, generator))
+
+    def draw_targets(self, tiled_observation: np.ndarray, goal: str, steps: int | None = None, seed: int = 0,
+                     task: str | None = None) -> np.ndarray:
+        """One tiled observation (2s, 2s, 3) uint8 and the goal -> the four target views (V, s, s, 3) uint8.
+
+        ``steps``: Euler Ancestral steps (default: the checkpoint's, 1 for pixel, 10 for the SD backends);
+        the same ``seed`` gives the same image.
+        """
+        tiled = self.draw_tiled([tiled_observation], [self.prompt_for(goal, task)], steps, seed)[0]
+        return untile(tiled)

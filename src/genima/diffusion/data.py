@@ -1,0 +1,171 @@
+"""Training pairs for the diffusion agent, read from the render stage's EpisodeStores.
+
+``genima render`` writes ``OUT/diffusion/`` (kind ``diffusion_pairs``: target = observation with the spheres of
+step t+K) and ``OUT/susie/`` (kind ``susie_pairs``: target = the observation at t+K). One item is one step of
+one episode. Held-out episodes for validation and ``genima eval targets`` are the last
+``episodes_per_task`` episodes of each task by index (:func:`split_keys`), so both agree without a split file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+from torchvision.transforms import v2
+
+from genima.constants import VIEW_ORDER
+from genima.data.schema import EpisodeKey, SchemaError
+from genima.data.store import EpisodeReader, EpisodeStore
+
+#: Store sub-folder and dataset kind per ``diffusion.target``.
+TARGET_STORES: dict[str, tuple[str, str]] = {"spheres": ("diffusion", "diffusion_pairs"),
+                                             "susie": ("susie", "susie_pairs")}
+#: A pixel counts as changed (sphere / moved object) when a channel differs by more than this (uint8).
+CHANGED_THRESHOLD = 12
+
+
+def open_pairs(data: str | Path, target: str) -> EpisodeStore:
+    """The pairs store for ``target`` under a render output folder (or the store folder itself)."""
+    sub, kind = TARGET_STORES[target]
+    root = Path(data)
+    path = root / sub if (root / sub / "dataset.json").is_file() else root
+    if not (path / "dataset.json").is_file():
+        raise FileNotFoundError(f"{root}: no '{sub}/' dataset from `genima render` (diffusion.target={target}); "
+                                f"run `genima render out_dir={root}` first")
+    store = EpisodeStore(path)
+    if store.info.kind != kind:
+        raise SchemaError(f"{path}/dataset.json: kind '{store.info.kind}', expected '{kind}' for "
+                          f"diffusion.target={target}")
+    if len(store) == 0:
+        raise SchemaError(f"{path}: no episodes")
+    return store
+
+
+def view_size(store: EpisodeStore) -> int:
+    s = store.info.extra.get("view_size")
+    if not s:
+        raise SchemaError(f"{store.root}/dataset.json: extra.view_size missing (written by `genima render`)")
+    return int(s)
+
+
+def split_keys(store: EpisodeStore, episodes_per_task: int) -> tuple[list[EpisodeKey], list[EpisodeKey]]:
+    """(train, held-out): the last ``episodes_per_task`` episodes of every task are held out; a task with
+    too few episodes keeps at least one for training."""
+    train: list[EpisodeKey] = []
+    held: list[EpisodeKey] = []
+    for task in store.tasks():
+        keys = store.keys(task)
+        n = min(episodes_per_task, len(keys) - 1)
+        train += keys[: len(keys) - n] if n > 0 else keys
+        held += keys[len(keys) - n:] if n > 0 else []
+    return train, held
+
+
+@dataclass
+class Frame:
+    key: EpisodeKey
+    step: int
+
+
+class DiffusionPairs(Dataset):
+    """(observation, target) pairs of the given episodes, as float tensors in [-1, 1].
+
+    Augmentations (paper appendix): colour jitter on the conditioning image only, and one random crop
+    (edge-padded by ``crop_padding`` pixels, then cropped back to size) applied identically to both images.
+    """
+
+    def __init__(self, store: EpisodeStore, keys: Sequence[EpisodeKey], color_jitter: Sequence[float] = (0, 0, 0, 0),
+                 crop_padding: int = 0, frames: Sequence[Frame] | None = None):
+        self.store = store
+        self.keys = list(keys)
+        self.tiled = bool(store.info.extra.get("tiled", True))
+        self.size = 2 * view_size(store)
+        if frames is None:
+            frames = []
+            for key in self.keys:
+                with store.open(key) as r:
+                    frames += [Frame(key, t) for t in range(r.num_steps)]
+        self.frames = list(frames)
+        jitter = [float(x) for x in color_jitter]
+        self.jitter = v2.ColorJitter(*jitter) if any(jitter) else None
+        self.crop = v2.RandomCrop(self.size, padding=crop_padding, padding_mode="edge") if crop_padding else None
+        self._readers: dict[EpisodeKey, EpisodeReader] = {}
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def _reader(self, key: EpisodeKey) -> EpisodeReader:
+        r = self._readers.get(key)
+        if r is None:
+            if len(self._readers) > 64:
+                for old in self._readers.values():
+                    old.close()
+                self._readers.clear()
+            r = self._readers[key] = self.store.open(key)
+        return r
+
+    def __getstate__(self) -> dict[str, Any]:  # h5py handles do not cross process boundaries
+        return {**self.__dict__, "_readers": {}}
+
+    def _image(self, r: EpisodeReader, name: str, t: int) -> np.ndarray:
+        img = r[name][t]
+        if not self.tiled:
+            from genima.targets.tiling import tile
+
+            img = tile(img)
+        if img.shape != (self.size, self.size, 3):
+            raise SchemaError(f"episode {r.key} ({r.path}), array '{name}': image shape {img.shape}, expected "
+                              f"({self.size}, {self.size}, 3) from dataset.json view_size")
+        return img
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        f = self.frames[i]
+        r = self._reader(f.key)
+        if "prompt" not in r.meta:
+            raise SchemaError(f"episode {f.key} ({r.path}): meta has no 'prompt'")
+        obs = torch.from_numpy(self._image(r, "observation", f.step)).permute(2, 0, 1)
+        tgt = torch.from_numpy(self._image(r, "target", f.step)).permute(2, 0, 1)
+        if self.crop is not None:
+            obs, tgt = self.crop(obs, tgt)  # one set of crop parameters for both
+        changed = ((obs.int() - tgt.int()).abs().amax(0, keepdim=True) > CHANGED_THRESHOLD).float()
+        if self.jitter is not None:
+            obs = self.jitter(obs)
+        item = {
+            "observation": obs.float() / 127.5 - 1, "target": tgt.float() / 127.5 - 1, "changed": changed,
+            "prompt": str(r.meta["prompt"]), "episode": str(f.key), "step": f.step,
+        }
+        if "sphere_uv" in r:
+            item["sphere_uv"] = torch.from_numpy(np.asarray(r["sphere_uv"][f.step], dtype=np.float32))
+            item["sphere_visible"] = torch.from_numpy(np.asarray(r["sphere_visible"][f.step], dtype=bool))
+            item["target_gripper_open"] = int(r["target_gripper_open"][f.step])
+        return item
+
+
+def spread_frames(dataset: DiffusionPairs, n: int, seed: int = 0) -> list[Frame]:
+    """``n`` frames spread evenly over a dataset's frames (reproducible; used for validation samples)."""
+    if n >= len(dataset.frames):
+        return list(dataset.frames)
+    idx = np.linspace(0, len(dataset.frames) - 1, n).round().astype(int)
+    return [dataset.frames[i] for i in idx]
+
+
+def prompts_of(store: EpisodeStore, keys: Sequence[EpisodeKey]) -> list[str]:
+    """The distinct prompts of some episodes, sorted (the pixel backend's prompt vocabulary)."""
+    prompts = set()
+    for key in keys:
+        with store.open(key) as r:
+            if "prompt" not in r.meta:
+                raise SchemaError(f"episode {key} ({r.path}): meta has no 'prompt'")
+            prompts.add(str(r.meta["prompt"]))
+    return sorted(prompts)
+
+
+def check_views(store: EpisodeStore) -> None:
+    order = store.info.extra.get("view_order", store.info.view_order)
+    if tuple(order) != VIEW_ORDER:
+        raise SchemaError(f"{store.root}/dataset.json: view order {order} != {list(VIEW_ORDER)}")

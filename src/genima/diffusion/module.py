@@ -1,0 +1,162 @@
+"""The diffusion agent's LightningModule: one module for every backend (``diffusion.backend``).
+
+Training goes through :func:`genima.training.fit` (Trainer, DDP, atomic checkpoints, exact resume, loggers).
+This module adds: the backend's denoising loss with the non-finite guard, AdamW with warm-up (paper
+appendix), an optional EMA of the trained weights (kept in the Lightning checkpoint for exact resume; the EMA
+weights are what inference uses), the diffusers ``save_pretrained`` folder written beside every checkpoint
+(:meth:`save_artifacts`), and at validation the held-out loss, the target-accuracy metric
+(:mod:`genima.diffusion.metrics`) and a PNG grid of held-out generations (also logged to wandb).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from diffusers.optimization import get_scheduler
+from diffusers.training_utils import EMAModel
+from PIL import Image
+
+from genima.config import to_dict
+from genima.diffusion.backends.base import DiffusionBackend
+from genima.diffusion.config import TrainDiffusionConfig
+from genima.diffusion.metrics import TargetAccuracy, scalar_metrics
+from genima.diffusion.segmentation import palette
+from genima.fileio import write_bytes, write_json
+from genima.training import guard_loss
+
+AGENT_FILE = "genima_diffusion.json"
+
+
+def to_uint8(images: torch.Tensor) -> np.ndarray:
+    """(B, 3, H, W) in [-1, 1] -> (B, H, W, 3) uint8."""
+    return ((images.detach().float().clamp(-1, 1) + 1) * 127.5).round().byte().permute(0, 2, 3, 1).cpu().numpy()
+
+
+def untile_batch(images: np.ndarray) -> np.ndarray:
+    """(B, 2s, 2s, 3) -> (B, V, s, s, 3) with :func:`genima.targets.tiling.untile` (the one tiling code)."""
+    from genima.targets.tiling import untile
+
+    return np.stack([untile(im) for im in images])
+
+
+class DiffusionModule(L.LightningModule):
+    def __init__(self, cfg: TrainDiffusionConfig, backend: DiffusionBackend, meta: dict[str, Any]):
+        """``meta``: what inference needs besides weights (view_size, image_size, view_order, spheres, prompts,
+        data); stored in ``genima_diffusion.json`` of every checkpoint folder."""
+        super().__init__()
+        self.cfg, self.backend, self.meta = cfg, backend, dict(meta)
+        self.ema: EMAModel | None = None
+        if cfg.optim.ema:
+            self.ema = EMAModel(backend.trainable_parameters(), decay=cfg.optim.ema_decay)
+        self._ema_step = -1
+        self.accuracy_colors = palette(meta["spheres"]) if meta.get("spheres") else None
+
+    # --- optimisation ------------------------------------------------------------------------------------
+    def configure_optimizers(self) -> Any:
+        o = self.cfg.optim
+        optimizer = torch.optim.AdamW(self.backend.trainable_parameters(), lr=o.lr, weight_decay=o.weight_decay,
+                                      betas=tuple(o.betas))
+        name = "constant_with_warmup" if o.lr_schedule == "constant" else o.lr_schedule
+        schedule = get_scheduler(name, optimizer, num_warmup_steps=o.warmup_steps,
+                                 num_training_steps=self.cfg.trainer.max_steps)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor | None:
+        loss = guard_loss(self, self.backend.training_loss(batch))
+        if loss is not None:
+            self.log("train/loss", loss, on_step=True, prog_bar=True, batch_size=len(batch["prompt"]))
+        return loss
+
+    def on_fit_start(self) -> None:
+        if self.ema is not None:
+            self.ema.to(self.device)
+
+    def on_train_batch_end(self, outputs: Any, batch: Any, batch_idx: int) -> None:
+        step = self.trainer.global_step
+        if self.ema is not None and step != self._ema_step:  # once per optimizer step (accumulation)
+            self.ema.step(self.backend.trainable_parameters())
+            self._ema_step = step
+
+    @contextlib.contextmanager
+    def ema_weights(self) -> Iterator[None]:
+        """Temporarily put the EMA weights into the backend (no-op without EMA)."""
+        if self.ema is None:
+            yield
+            return
+        params = self.backend.trainable_parameters()
+        self.ema.store(params)
+        self.ema.copy_to(params)
+        try:
+            yield
+        finally:
+            self.ema.restore(params)
+
+    # --- checkpoints -------------------------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        if self.ema is not None:
+            checkpoint["ema"] = self.ema.state_dict()
+        checkpoint["genima_diffusion"] = self.meta_dict()
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        if self.ema is not None and "ema" in checkpoint:
+            self.ema.load_state_dict(checkpoint["ema"])
+
+    def meta_dict(self) -> dict[str, Any]:
+        return {**self.meta, "config": to_dict(self.cfg.diffusion), "step": int(self.global_step)}
+
+    def save_artifacts(self, directory: Path) -> None:
+        """Called by :func:`genima.training.fit` beside each checkpoint (atomically): diffusers folders."""
+        with self.ema_weights():
+            self.backend.save_pretrained(Path(directory))
+        write_json(Path(directory) / AGENT_FILE, self.meta_dict())
+
+    # --- validation --------------------------------------------------------------------------------------
+    def on_validation_epoch_start(self) -> None:
+        self._accuracy = TargetAccuracy(self.accuracy_colors, self.meta["spheres"]["links"]) \
+            if self.accuracy_colors is not None and self.cfg.diffusion.target == "spheres" else None
+        self._grid: list[np.ndarray] = []
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        n = len(batch["prompt"])
+        seed = self.cfg.validation.seed + batch_idx
+        with torch.random.fork_rng(devices=[self.device] if self.device.type == "cuda" else []):
+            torch.manual_seed(seed)
+            loss = self.backend.training_loss(batch)
+        self.log("val/loss", loss, on_epoch=True, sync_dist=True, batch_size=n)
+        generator = torch.Generator(self.device).manual_seed(seed)
+        with self.ema_weights():
+            generated = self.backend.sample(batch["observation"], batch["prompt"], self.cfg.diffusion.steps,
+                                            generator)
+        gen, tgt, obs = (to_uint8(x) for x in (generated, batch["target"], batch["observation"]))
+        if self._accuracy is not None:
+            gv, tv, ov = untile_batch(gen), untile_batch(tgt), untile_batch(obs)
+            for i in range(n):
+                self._accuracy.add(gv[i], tv[i], ov[i], batch["sphere_uv"][i].cpu().numpy(),
+                                   batch["sphere_visible"][i].cpu().numpy(), int(batch["target_gripper_open"][i]))
+        for i in range(n):
+            if len(self._grid) < self.cfg.validation.images:
+                self._grid.append(np.concatenate([obs[i], gen[i], tgt[i]], axis=1))
+
+    def on_validation_epoch_end(self) -> None:
+        if self._accuracy is not None and self._accuracy.frames:
+            summary = self._accuracy.summary()
+            # Each rank scores its own shard of held-out frames; the means are averaged over ranks.
+            for k, v in scalar_metrics(summary).items():
+                self.log(k, v, sync_dist=True)
+        if self._grid and self.trainer.is_global_zero:
+            grid = np.concatenate(self._grid, axis=0)  # rows: observation | generated | ground truth
+            buf = io.BytesIO()
+            Image.fromarray(grid).save(buf, format="PNG")
+            out = Path(self.trainer.default_root_dir) / "val_images" / f"step-{self.global_step:06d}.png"
+            write_bytes(out, buf.getvalue())
+            for logger in self.loggers:
+                if hasattr(logger, "log_image"):
+                    logger.log_image(key="val/images", images=[grid], step=self.global_step,
+                                     caption=["observation | generated | ground truth"])

@@ -1,0 +1,50 @@
+"""``genima train diffusion data=OUT_OF_RENDER out_dir=DIR [overrides]``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from genima.config import to_dict
+from genima.constants import VIEW_ORDER
+from genima.diffusion.backends import build_backend
+from genima.diffusion.config import TrainDiffusionConfig, resolve_defaults
+from genima.diffusion.data import DiffusionPairs, check_views, open_pairs, prompts_of, split_keys, spread_frames
+from genima.diffusion.module import DiffusionModule
+from genima.log import get_logger
+from genima.training import fit
+
+log = get_logger(__name__)
+
+
+def build(cfg: TrainDiffusionConfig) -> tuple[DiffusionModule, DiffusionPairs, DiffusionPairs | None]:
+    """The module and the train / held-out datasets of a config (defaults resolved in place)."""
+    resolve_defaults(cfg)
+    store = open_pairs(cfg.data, cfg.diffusion.target)
+    check_views(store)
+    train_keys, held_keys = split_keys(store, cfg.validation.episodes_per_task)
+    train_set = DiffusionPairs(store, train_keys, cfg.augment.color_jitter, cfg.augment.crop_padding)
+    val_set = None
+    if held_keys:
+        held = DiffusionPairs(store, held_keys)
+        val_set = DiffusionPairs(store, held_keys, frames=spread_frames(held, cfg.validation.max_frames))
+    prompts = prompts_of(store, store.keys())
+    backend = build_backend(cfg.diffusion, train_set.size, prompts, cfg.out_dir)
+    meta = {
+        "backend": cfg.diffusion.backend, "target": cfg.diffusion.target, "view_size": train_set.size // 2,
+        "image_size": train_set.size, "view_order": list(VIEW_ORDER), "prompts": prompts,
+        "spheres": store.info.extra.get("spheres"), "K": store.info.extra.get("K"), "data": str(store.root),
+        "held_out_episodes": [str(k) for k in held_keys],
+    }
+    return DiffusionModule(cfg, backend, meta), train_set, val_set
+
+
+def run(cfg: TrainDiffusionConfig) -> int:
+    module, train_set, val_set = build(cfg)
+    log.info(f"train diffusion: backend {cfg.diffusion.backend}, target {cfg.diffusion.target}, "
+             f"{len(train_set)} training frames, {len(val_set) if val_set else 0} held-out frames for validation, "
+             f"{sum(p.numel() for p in module.backend.trainable_parameters()) / 1e6:.2f} M trained parameters")
+    result = fit(module, train_set, val_set, cfg.trainer, Path(cfg.out_dir), stage="diffusion",
+                 run_config=to_dict(cfg))
+    log.info(f"train diffusion: step {result.global_step}, checkpoint {result.last_checkpoint}, "
+             f"metrics in {Path(cfg.out_dir) / 'metrics.json'}")
+    return 0

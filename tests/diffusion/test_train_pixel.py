@@ -1,0 +1,109 @@
+"""`genima train diffusion` with the pixel backend end to end: checkpoints, resume, agent, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from genima.cli import main
+from genima.data.store import EpisodeStore
+from genima.diffusion.agent import AgentInputError, DiffusionAgent
+
+SMALL = ["diffusion.pixel.channels=[16,32,32,32]", "trainer.batch_size=4", "trainer.val_every_n_steps=2",
+         "trainer.checkpoint_every_n_steps=2", "validation.max_frames=4", "validation.episodes_per_task=1",
+         "trainer.tracking.wandb=disabled"]
+
+
+def train(data: Path, out: Path, *extra: str) -> int:
+    return main(["train", "diffusion", f"data={data}", f"out_dir={out}", *SMALL, *extra])
+
+
+@pytest.fixture(scope="module")
+def trained(pairs_root: Path, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("pixel_run")
+    assert train(pairs_root, out, "trainer.max_steps=4") == 0
+    return out
+
+
+@pytest.mark.slow
+def test_training_writes_checkpoints_diffusers_folders_metrics_and_images(trained: Path) -> None:
+    ck = trained / "checkpoints"
+    for name in ("step-000002", "step-000004", "last"):
+        assert (ck / f"{name}.ckpt").is_file()
+        assert (ck / name / "unet" / "config.json").is_file()  # diffusers save_pretrained form
+        meta = json.loads((ck / name / "genima_diffusion.json").read_text())
+        assert meta["backend"] == "pixel" and meta["view_size"] == 32
+    metrics = json.loads((trained / "metrics.json").read_text())
+    assert metrics["step"] == 4
+    for key in ("train/loss", "val/loss", "val/centre_error_px", "val/detection_rate", "val/gripper_accuracy"):
+        assert np.isfinite(metrics[key]), key
+    assert (trained / "val_images" / "step-000004.png").is_file()
+    assert (trained / "config.yaml").is_file()
+    held = meta["held_out_episodes"]
+    assert sorted(held) == ["open_drawer/000002", "push_button/000002"]  # last episode of each task
+
+
+@pytest.mark.slow
+def test_resume_continues_from_last_checkpoint(trained: Path, pairs_root: Path, tmp_path: Path) -> None:
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(trained, out)
+    before = torch.load(out / "checkpoints" / "last.ckpt", weights_only=False)
+    assert train(pairs_root, out, "trainer.max_steps=6") == 0
+    after = torch.load(out / "checkpoints" / "last.ckpt", weights_only=False)
+    assert before["global_step"] == 4 and after["global_step"] == 6
+    assert "ema" in after and json.loads((out / "metrics.json").read_text())["step"] == 6
+
+
+@pytest.mark.slow
+def test_agent_draws_untiled_views_deterministically(trained: Path, pairs_root: Path) -> None:
+    agent = DiffusionAgent.load(trained)
+    store = EpisodeStore(pairs_root / "diffusion")
+    with store.open(store.keys()[0]) as r:
+        obs, goal, task = r["observation"][0], r.meta["goal"], r.meta["task"]
+    views = agent.draw_targets(obs, goal, seed=7)
+    assert views.shape == (4, 32, 32, 3) and views.dtype == np.uint8
+    assert np.array_equal(views, agent.draw_targets(obs, goal, seed=7))
+    assert not np.array_equal(views, agent.draw_targets(obs, goal, seed=8))
+    assert agent.draw_targets(obs, goal, task=task, steps=3, seed=7).shape == (4, 32, 32, 3)
+    # also loadable from a periodic checkpoint folder and from its .ckpt path
+    assert DiffusionAgent.load(trained / "checkpoints" / "step-000002.ckpt").view_size == 32
+    with pytest.raises(AgentInputError, match="untiled"):
+        agent.draw_targets(np.zeros((4, 32, 32, 3), np.uint8), goal)
+    with pytest.raises(AgentInputError, match="shape"):
+        agent.draw_targets(np.zeros((128, 128, 3), np.uint8), goal)
+    with pytest.raises(AgentInputError, match="not a training goal"):
+        agent.draw_targets(obs, "juggle three balls")
+
+
+@pytest.mark.slow
+def test_susie_target_trains_on_the_susie_store(pairs_root: Path, tmp_path: Path) -> None:
+    assert train(pairs_root, tmp_path / "susie", "trainer.max_steps=2", "diffusion.target=susie") == 0
+    meta = json.loads((tmp_path / "susie" / "checkpoints" / "last" / "genima_diffusion.json").read_text())
+    assert meta["target"] == "susie" and meta["data"].endswith("susie")
+
+
+def test_bad_data_gives_one_line_errors(pairs_root: Path, tmp_path: Path, capsys) -> None:
+    assert train(tmp_path / "nothing", tmp_path / "o", "trainer.max_steps=1") != 0
+    assert "genima render" in capsys.readouterr().err
+    assert main(["train", "diffusion", f"data={pairs_root / 'susie'}", f"out_dir={tmp_path / 'o'}",
+                 "trainer.max_steps=1"]) != 0  # a susie store is not a spheres store
+    assert "kind 'susie_pairs'" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "checkpoints").exists()
+
+
+def test_non_finite_loss_is_skipped(pairs_root: Path) -> None:
+    from genima.config import load_config
+    from genima.diffusion.train import build
+
+    cfg = load_config("train_diffusion", overrides=[f"data={pairs_root}", *SMALL[:1]])
+    module, train_set, _ = build(cfg)
+    batch = torch.utils.data.default_collate([train_set[0], train_set[1]])
+    assert module.training_step(batch, 0) is not None
+    batch["observation"][0, 0, 0, 0] = float("nan")
+    assert module.training_step(batch, 1) is None
