@@ -118,3 +118,14 @@ def test_wandb_offline_run_is_written(tmp_path: Path) -> None:
     fit(TinyRegressor(), _data(), None, cfg, tmp_path, "test", {"x": 1})
     runs = list((tmp_path / "wandb").glob("offline-run-*"))
     assert runs, "wandb offline run folder missing"
+
+
+def test_changed_config_starts_fresh_instead_of_resuming(tmp_path: Path) -> None:
+    fit(TinyRegressor(), _data(), None, _cfg(4), tmp_path, "test", {"trainer": {"max_steps": 4}, "lr": 0.01})
+    # training longer with the same settings resumes ...
+    result = fit(TinyRegressor(), _data(), None, _cfg(6), tmp_path, "test", {"trainer": {"max_steps": 6}, "lr": 0.01})
+    assert result.global_step == 6 and not list(tmp_path.glob("checkpoints.stale-*"))
+    # ... a changed setting does not silently continue the old run
+    result = fit(TinyRegressor(), _data(), None, _cfg(3), tmp_path, "test", {"trainer": {"max_steps": 3}, "lr": 0.1})
+    assert result.global_step == 3
+    assert (tmp_path / "checkpoints.stale-0" / "last.ckpt").is_file()

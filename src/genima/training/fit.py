@@ -107,6 +107,52 @@ def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dic
     )
 
 
+#: config keys that may change between a run and its resume (training longer, resuming or not, tracking)
+RESUMABLE_CHANGES = ("trainer.max_steps", "trainer.resume", "trainer.tracking", "trainer.num_workers",
+                     "trainer.devices", "trainer.num_nodes", "trainer.strategy", "trainer.accelerator")
+
+
+def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix: d}
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
+
+
+def config_changes(saved: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """Keys whose values differ between the config a checkpoint was trained with and the current one,
+    ignoring those a resume may change."""
+    a, b = _flatten(saved), _flatten(current)
+    keys = sorted(set(a) | set(b))
+    return [k for k in keys if a.get(k) != b.get(k) and not any(k == r or k.startswith(r + ".")
+                                                                  for r in RESUMABLE_CHANGES)]
+
+
+def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str) -> Path | None:
+    """``last.ckpt`` when it was trained with the same config; otherwise the stale checkpoints are moved aside
+    (``checkpoints.stale-N``) so that a changed experiment (e.g. under ``dvc exp run``) starts fresh."""
+    from omegaconf import OmegaConf
+
+    last = last_checkpoint(out_dir)
+    if last is None:
+        return None
+    saved_path = out_dir / "config.yaml"
+    saved = OmegaConf.to_container(OmegaConf.load(saved_path)) if saved_path.is_file() else {}
+    changed = config_changes(saved, run_config)  # type: ignore[arg-type]
+    if not changed:
+        return last
+    n = 0
+    while (out_dir / f"checkpoints.stale-{n}").exists():
+        n += 1
+    os.replace(checkpoint_dir(out_dir), out_dir / f"checkpoints.stale-{n}")
+    shown = ", ".join(changed[:5]) + (" ..." if len(changed) > 5 else "")
+    log.warning(f"{stage}: config changed since the checkpoints in {out_dir} were written ({shown}); "
+                f"starting fresh, old checkpoints moved to checkpoints.stale-{n}")
+    return None
+
+
 def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, cfg: TrainerConfig,
         out_dir: str | Path, stage: str, run_config: dict[str, Any], collate_fn: Any = None,
         extra_callbacks: list[Any] | None = None) -> FitResult:
@@ -116,12 +162,12 @@ def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
+    resume = _resume_checkpoint(out_dir, run_config, stage) if cfg.resume else None
     write_text(out_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(run_config)))
     module.max_nonfinite_in_a_row = cfg.max_nonfinite_in_a_row
     data = StepDataModule(train_set, val_set, cfg, collate_fn)
     has_val = val_set is not None and len(val_set) > 0
     trainer = build_trainer(cfg, out_dir, stage, run_config, has_val, extra_callbacks)
-    resume = last_checkpoint(out_dir) if cfg.resume else None
     if resume is not None:
         log.info(f"{stage}: resuming from {resume}")
     trainer.fit(module, datamodule=data, ckpt_path=str(resume) if resume else None)
