@@ -1,58 +1,19 @@
-"""Tiny ``controller_samples`` stores built by the tests themselves (the layout `genima render` writes)."""
-
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
+import torch
 
-from genima.constants import VIEW_ORDER
-from genima.control.config import ControllerConfig
-from genima.data.schema import DatasetInfo, EpisodeKey
 from genima.data.store import EpisodeStore
 
-GOALS = ("open the top drawer", "open the bottom drawer")
+from .helpers import make_controller_store
 
-
-def make_controller_store(root: Path, episodes: int = 3, steps: int = 10, size: int = 32, seed: int = 0,
-                          goals: tuple[str, ...] = GOALS) -> EpisodeStore:
-    """Episodes whose views show a bright square at a place that depends on the future joint target, so the
-    views carry the information the controller must read (as the target spheres do)."""
-    g = np.random.default_rng(seed)
-    store = EpisodeStore.create(root, DatasetInfo(kind="controller_samples", fps=20, image_size=size,
-                                                  extra={"K": 4, "view_size": size}))
-    for e in range(episodes):
-        t = np.linspace(0, 1, steps)[:, None]
-        start, end = g.uniform(-1, 1, 7), g.uniform(-1, 1, 7)
-        joints = start + (end - start) * t
-        gripper = (t[:, 0] < 0.6).astype(np.uint8)
-        actions = np.concatenate([np.vstack([joints[1:], joints[-1:]]), gripper[:, None]], axis=1)
-        views = np.zeros((steps, len(VIEW_ORDER), size, size, 3), np.uint8)
-        for s in range(steps):
-            target = joints[min(s + 4, steps - 1)]
-            for v in range(len(VIEW_ORDER)):
-                cx = int((target[v] + 1) / 2 * (size - 8))
-                cy = int((target[v + 3] + 1) / 2 * (size - 8))
-                views[s, v, cy:cy + 8, cx:cx + 8] = (255, 40 * v, 255 * gripper[s])
-        store.write(EpisodeKey("open_drawer", e), {"task": "open_drawer", "goal": goals[e % len(goals)]},
-                    {"views": views, "joint_positions": joints, "gripper_open": gripper, "actions": actions})
-    return store
-
-
-def tiny_controller_config(backend: str = "act", chunk_size: int = 4) -> ControllerConfig:
-    cfg = ControllerConfig(backend=backend, chunk_size=chunk_size)
-    cfg.vision.width = 8
-    cfg.act.hidden_dim, cfg.act.ff_dim, cfg.act.num_heads = 32, 64, 2
-    cfg.act.enc_layers = cfg.act.dec_layers = cfg.act.vae_enc_layers = 1
-    cfg.language.dim = 32
-    cfg.diffusion_policy.down_dims = [16, 32]
-    cfg.diffusion_policy.view_feature_dim = 16
-    cfg.diffusion_policy.step_embed_dim = 16
-    cfg.diffusion_policy.train_steps = cfg.diffusion_policy.inference_steps = 10
-    return cfg
+# small ops get 10-30x slower with 2 threads on a loaded 2-core machine (DESIGN.md)
+torch.set_num_threads(1)
 
 
 @pytest.fixture
 def controller_store(tmp_path: Path) -> EpisodeStore:
+    """A render output root ``tmp_path/targets`` with a tiny ``controller/`` store."""
     return make_controller_store(tmp_path / "targets" / "controller")
