@@ -1,0 +1,88 @@
+# The run's config for `dvc repro` (the tiny CPU profile). Every stage reads its section with
+# `genima <command> --config params.yaml`; keys left out take the defaults (`genima config show <command>`).
+# Ablations: `dvc exp run -S render.K=10`, or queue the paper's Fig. 4 set with `pipelines/ablations.sh`.
+# The paper's settings: merge configs/paper.yaml (see README "Profiles").
+profile: tiny
+
+collect:
+  tasks: [open_drawer, push_button, open_box]
+  episodes_per_task: 20
+  seed: 0
+  workers: 2
+  out_dir: outputs/demos/train
+  sim:
+    image_size: 128
+
+collect_val:
+  tasks: ${collect.tasks}
+  episodes_per_task: 3
+  split: val
+  seed: 500000
+  workers: 2
+  out_dir: outputs/demos/val
+  sim:
+    image_size: ${collect.sim.image_size}
+
+render:
+  demos: outputs/demos/train
+  out_dir: outputs/targets
+  K: 20
+  view_size: 64
+  tiled: true
+  spheres:
+    stripes: true
+
+render_val:
+  demos: outputs/demos/val
+  out_dir: outputs/targets_val
+  K: ${render.K}
+  view_size: ${render.view_size}
+  tiled: ${render.tiled}
+  variants: [diffusion]
+  spheres:
+    stripes: ${render.spheres.stripes}
+
+train_diffusion:
+  data: outputs/targets
+  out_dir: outputs/checkpoints/diffusion
+  diffusion:
+    backend: pixel
+  trainer:
+    max_steps: 1500
+    batch_size: 16
+    checkpoint_every_n_steps: 500
+    val_every_n_steps: 500
+
+train_controller:
+  data: outputs/targets
+  out_dir: outputs/checkpoints/controller
+  controller:
+    backend: act
+    inputs: genima
+    chunk_size: ${render.K}
+  trainer:
+    max_steps: 1500
+    batch_size: 16
+    checkpoint_every_n_steps: 500
+    val_every_n_steps: 500
+
+eval:
+  tasks: ${collect.tasks}
+  episodes: 10
+  seed: 1000000
+  workers: 2
+  execution_horizon: ${render.K}
+  diffusion_checkpoint: outputs/checkpoints/diffusion
+  controller_checkpoint: outputs/checkpoints/controller
+  train_demos: outputs/demos/train
+  sim:
+    image_size: ${collect.sim.image_size}
+
+eval_targets:
+  data: outputs/targets_val
+  checkpoint: outputs/checkpoints/diffusion
+  out_dir: outputs/eval_targets
+
+report:
+  results: [outputs/eval]
+  out_dir: outputs/report
