@@ -225,9 +225,13 @@ def _resolve(entries: tuple[np.ndarray, ...], rgba: np.ndarray, depth_out: np.nd
             np.add.at(rgb_w[ch], e, rgb[ch, lose] * rest)
         np.add.at(cov_w, e, cov[lose] * rest)
         np.clip(cov_w, 0.0, 1.0, out=cov_w)
-        mask[pix[lose[hit[lose]]]] = True
-    depth_out[pw] = np.where(hit[win], depth[win], 0.0)  # depth only where a sphere covers the centre
-    mask[pw[hit[win]]] = True
+    # Mask and depth: the nearest sphere that covers the pixel centre.
+    depth_out[pw] = 0.0
+    hits = np.flatnonzero(hit)
+    ph = pix[hits]
+    np.maximum.at(depth_out, ph, inv_d[hits])
+    mask[ph] = True
+    depth_out[ph] = 1.0 / depth_out[ph]
     q = np.clip(np.rint(rgb_w), 0, 255).astype(np.uint32)
     packed = q[0] | (q[1] << 8) | (q[2] << 16) | (np.clip(np.rint(cov_w * 255), 0, 255).astype(np.uint32) << 24)
     rgba.view(np.uint32).reshape(-1)[pw] = packed  # one 4-byte store per pixel (little-endian RGBA)

@@ -63,7 +63,7 @@ def banded_sphere_geometry(spec: SphereSpec, segments: int = 96, rings: int = 72
 class PyrenderSphereRenderer(SphereRenderer):
     """One persistent pyrender scene: a node per sphere colour, moved and shown/hidden per view.
 
-    Meshes stay uploaded in the GL context; one offscreen renderer per image size, created lazily.
+    Meshes stay uploaded in the GL context; one offscreen renderer, created lazily.
     """
 
     name = "pyrender"
@@ -79,7 +79,7 @@ class PyrenderSphereRenderer(SphereRenderer):
         self._camera = pyrender.IntrinsicsCamera(fx=1.0, fy=1.0, cx=0.0, cy=0.0, znear=Z_NEAR, zfar=Z_FAR)
         self._camera_node = self._scene.add(self._camera)
         self._nodes: dict[tuple[int, ...], list] = {}  # colour -> [nodes] (several when colours repeat)
-        self._renderers: dict[tuple[int, int], object] = {}
+        self._offscreen_renderer = None
 
     def _mesh(self, color: tuple[int, ...]):
         """One primitive (one draw call) with per-vertex band colours; bands own their vertices, so edges
@@ -111,9 +111,13 @@ class PyrenderSphereRenderer(SphereRenderer):
         return nodes[i]
 
     def _offscreen(self, width: int, height: int):
-        if (width, height) not in self._renderers:
-            self._renderers[(width, height)] = self._pr.OffscreenRenderer(width, height)
-        return self._renderers[(width, height)]
+        """One GL context (meshes are bound to it); its framebuffer follows the requested image size."""
+        if self._offscreen_renderer is None:
+            self._offscreen_renderer = self._pr.OffscreenRenderer(width, height)
+        r = self._offscreen_renderer
+        if (r.viewport_width, r.viewport_height) != (width, height):
+            r.viewport_width, r.viewport_height = width, height
+        return r
 
     def _render_view(self, camera: Camera, link_poses: np.ndarray, gripper_open: bool):
         K = camera.K
@@ -142,9 +146,12 @@ class PyrenderSphereRenderer(SphereRenderer):
         depth = np.zeros((len(cameras), h, w), np.float32)
         for v, camera in enumerate(cameras):
             rgba[v], depth[v] = self._render_view(camera, link_poses, gripper_open)
-        return SphereImages(rgba=rgba, mask=depth > 0, depth=depth)
+        # Mask = at least half covered (the MSAA-resolved alpha), i.e. the pixel centre is (about) inside; the
+        # depth buffer alone would be read from one off-centre MSAA sample.
+        mask = rgba[..., 3] >= 128
+        return SphereImages(rgba=rgba, mask=mask, depth=np.where(mask, depth, 0.0).astype(np.float32))
 
     def close(self) -> None:
-        for r in self._renderers.values():
-            r.delete()
-        self._renderers.clear()
+        if self._offscreen_renderer is not None:
+            self._offscreen_renderer.delete()
+            self._offscreen_renderer = None

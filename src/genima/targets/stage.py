@@ -278,7 +278,9 @@ def run(cfg: RenderConfig) -> int:
             for key in todo:
                 bar.update(_work(key)[1])
         else:
-            ctx = mp.get_context("spawn")
+            # fork: workers start in milliseconds instead of re-importing the package (seconds); safe because
+            # the parent holds no GL context and the workers run no OpenMP/torch ops.
+            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
             with ctx.Pool(workers, initializer=_init_worker, initargs=(job,)) as p:
                 for _, n in p.imap_unordered(_work, todo):
                     bar.update(n)
