@@ -12,3 +12,23 @@ eval:
   episodes: 25
   sim:
     image_size: 256
+train_controller:
+  # Appendix "Controller hyperparameters" (Genima controller, ACT and SuSIE baselines) and
+  # official-implementation-notes.md. For the Diffusion Policy baseline (appendix table) add:
+  # controller.backend=diffusion-policy controller.inputs=rgb controller.chunk_size=16
+  # controller.optim.lr=1e-4 controller.optim.backbone_lr=1e-4 trainer.batch_size=128
+  controller:
+    backend: act
+    chunk_size: 20
+    temporal_ensemble: false
+    language: {encoder: clip, clip_model: openai/clip-vit-base-patch32}
+    vision: {pretrained_backbone: true, norm: frozen_bn, width: 64}
+    act: {hidden_dim: 256, num_heads: 8, enc_layers: 4, dec_layers: 6, vae_enc_layers: 4, ff_dim: 2048,
+          dropout: 0.1, latent_dim: 32, kl_weight: 10.0, gripper_weight: 0.05, proprio_dropout: 0.3}
+    diffusion_policy: {down_dims: [512, 1024, 2048], kernel_size: 5, num_groups: 8, step_embed_dim: 256,
+                       view_feature_dim: 512, train_steps: 50, inference_steps: 50}
+    optim: {lr: 1.0e-5, backbone_lr: 1.0e-5, weight_decay: 1.0e-4}
+  trainer:
+    batch_size: 96
+    precision: bf16-mixed
+    max_steps: 200000  # the paper trains 1000 epochs; the steps that makes depend on the number of demos

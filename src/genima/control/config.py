@@ -37,8 +37,8 @@ class VisionConfig:
     pretrained_backbone: bool = False  # ImageNet weights (torchvision download); paper: true
     norm: str = choice("auto", "auto", "frozen_bn", "group_norm",
                        help="auto: frozen batch norm with pretrained weights, group norm from random init")
-    width: int = value(64, ge=8, help="channels of the first ResNet-18 stage (64 = torchvision's ResNet-18; "
-                                       "smaller widths only without pretrained weights)")
+    width: int = value(16, ge=8, help="channels of the first ResNet-18 stage: 64 = torchvision's ResNet-18 (paper); "
+                                       "the CPU profile uses 16 (16x fewer FLOPs, random init only)")
 
 
 @dataclass
