@@ -1,0 +1,212 @@
+"""``genima collect``: scripted-expert demonstrations into a ``demos`` episode store (issue 3, item 5).
+
+Episode ``i`` of a task tries seeds ``derive_seed(seed, split, task, i, attempt)`` for ``attempt = 0, 1, ...``
+until the expert succeeds (at most ``max_attempts_factor`` attempts); failed demos are discarded and counted
+(paper appendix: demos are checked with the success metric). Everything about an episode depends only on
+(seed, split, task, i), so the data are identical whatever the number of workers, and a rerun after a kill
+skips the episodes whose record exists and redoes the rest.
+
+Outputs in ``out_dir``: the store (``dataset.json``, ``episodes/<task>/<i>.h5``), ``records/<task>/<i>.json``
+(the attempts of each finished episode: seeds, success, failure reasons), ``summary.json`` and
+``config.yaml``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from genima.config import save_resolved_config, to_dict
+from genima.constants import CONTROL_HZ, LINK_NAMES, VIEW_ORDER
+from genima.data.schema import DatasetInfo, Episode, EpisodeKey
+from genima.data.store import EpisodeStore, remove_leftovers
+from genima.fileio import read_json, write_json
+from genima.log import get_logger, progress
+from genima.seeding import derive_seed
+from genima.sim.config import CollectConfig, SimConfig
+
+log = get_logger("genima.collect")
+RECORDS_DIR = "records"
+
+
+def attempt_seed(seed: int, split: str, task: str, index: int, attempt: int) -> int:
+    return derive_seed(seed, "collect", split, task, index, attempt) % (2**31)
+
+
+def run_expert_episode(env, seed: int) -> tuple[Episode | None, str | None]:
+    """Reset with ``seed``, execute the expert's plan while recording; (episode, failure reason or None).
+
+    Steps recorded: the observation before each action, plus the final observation (its action repeats the
+    last target, i.e. "hold"), so ``link_poses[-1]`` is where the expert ended.
+    """
+    from genima.sim.expert import PlanningFailed
+
+    obs, info = env.reset(seed=seed)
+    try:
+        plan = env.expert_plan()
+    except PlanningFailed as exc:
+        return None, f"planning failed: {exc}"
+    actions = plan.actions()
+    if len(actions) + 1 > env.max_steps:
+        return None, f"expert plan has {len(actions)} steps, more than max_steps={env.max_steps}"
+    steps: dict[str, list[np.ndarray]] = {k: [] for k in ("rgb", "joint_positions", "gripper_open", "actions",
+                                                          "link_poses", "camera_extrinsics")}
+
+    def record(o: dict[str, Any], action: np.ndarray) -> None:
+        steps["rgb"].append(o["rgb"])
+        steps["joint_positions"].append(o["joint_positions"])
+        steps["gripper_open"].append(np.uint8(o["gripper_open"]))
+        steps["actions"].append(action)
+        steps["link_poses"].append(o["link_poses"])
+        steps["camera_extrinsics"].append(np.stack([c.T_world_from_camera for c in o["cameras"]]))
+
+    for action in actions:
+        record(obs, action)
+        obs, _, _, _, info = env.step(action)
+        if info["failure_reason"]:
+            return None, info["failure_reason"]
+    record(obs, actions[-1])
+    if not env.success():
+        return None, "expert did not reach the success condition"
+    intrinsics = np.stack([c.K for c in obs["cameras"]])
+    episode = Episode(task=env.task.name, variation=env.task.variation, goal=env.goal, seed=seed, success=True,
+                      fps=CONTROL_HZ, camera_intrinsics=intrinsics,
+                      extra={"perturbation": env.perturbation},
+                      **{k: np.stack(v) for k, v in steps.items()})
+    return episode, None
+
+
+# --- workers -------------------------------------------------------------------------------------------
+_ENVS: dict[str, Any] = {}
+_CFG: dict[str, Any] = {}
+
+
+def _init_worker(cfg_dict: dict[str, Any]) -> None:
+    from genima.gl import setup_gl
+    from genima.seeding import limit_threads
+
+    setup_gl()
+    limit_threads(1)
+    _CFG.update(cfg_dict)
+
+
+def _env(task: str):
+    if task not in _ENVS:
+        from genima.config import from_dict
+        from genima.sim.env import PandaEnv
+
+        _ENVS[task] = PandaEnv(task, from_dict(SimConfig, _CFG["sim"]))
+    return _ENVS[task]
+
+
+def collect_one(job: tuple[str, int]) -> dict[str, Any]:
+    """Collect episode ``index`` of ``task`` (in a worker); returns its record (also written to disk)."""
+    task, index = job
+    cfg = _CFG
+    env = _env(task)
+    store = EpisodeStore(cfg["out_dir"])
+    attempts = []
+    success = False
+    for attempt in range(cfg["max_attempts_factor"]):
+        seed = attempt_seed(cfg["seed"], cfg["split"], task, index, attempt)
+        start = time.perf_counter()
+        episode, reason = run_expert_episode(env, seed)
+        attempts.append({"seed": seed, "success": episode is not None, "reason": reason,
+                         "seconds": round(time.perf_counter() - start, 3)})
+        if episode is not None:
+            episode.extra["attempt"] = attempt
+            store.write_episode(EpisodeKey(task, index), episode)
+            success = True
+            break
+    record = {"task": task, "index": index, "success": success, "attempts": attempts}
+    write_json(_record_path(Path(cfg["out_dir"]), task, index), record)
+    return record
+
+
+def _record_path(out: Path, task: str, index: int) -> Path:
+    return out / RECORDS_DIR / task / f"{index:06d}.json"
+
+
+# --- main process ---------------------------------------------------------------------------------------
+def nominal_cameras(task: str, sim: SimConfig) -> list[dict[str, Any]]:
+    """Camera contracts at the start pose (the wrist camera moves; its per-step pose is in each episode)."""
+    from genima.sim.env import PandaEnv
+
+    env = PandaEnv(task, sim, render=False)
+    env.physics.reset_robot()
+    env.physics.forward()
+    return [c.to_dict() for c in env.cameras()]
+
+
+def summarize(out: Path, tasks: list[str], episodes_per_task: int) -> dict[str, Any]:
+    per_task: dict[str, Any] = {}
+    for task in tasks:
+        attempts = successes = episodes = 0
+        reasons: Counter[str] = Counter()
+        for index in range(episodes_per_task):
+            path = _record_path(out, task, index)
+            if not path.is_file():
+                continue
+            rec = read_json(path)
+            attempts += len(rec["attempts"])
+            successes += sum(a["success"] for a in rec["attempts"])
+            episodes += int(rec["success"])
+            reasons.update(a["reason"].split(":")[0] for a in rec["attempts"] if a["reason"])
+        per_task[task] = {"attempts": attempts, "successes": successes, "episodes": episodes,
+                          "expert_success_rate": round(successes / attempts, 4) if attempts else None,
+                          "failure_reasons": dict(reasons)}
+    total = {k: sum(v[k] for v in per_task.values()) for k in ("attempts", "successes", "episodes")}
+    return {"tasks": per_task, "total": total}
+
+
+def run(cfg: CollectConfig) -> int:
+    from genima.sim.tasks import get_task
+
+    for task in cfg.tasks:
+        get_task(task)  # unknown names fail here, listing the valid ones
+    out = Path(cfg.out_dir)
+    start = time.perf_counter()
+    info = DatasetInfo(kind="demos", fps=CONTROL_HZ, view_order=list(VIEW_ORDER), image_size=cfg.sim.image_size,
+                       cameras=nominal_cameras(cfg.tasks[0], cfg.sim), link_names=list(LINK_NAMES),
+                       extra={"split": cfg.split, "seed": cfg.seed, "perturb": list(cfg.sim.perturb)})
+    store = EpisodeStore.create(out, info)
+    store.update_extra(tasks=sorted(set(store.info.extra.get("tasks", [])) | set(cfg.tasks)))
+    removed = remove_leftovers(out)
+    if removed:
+        log.info(f"removed {removed} temporary files of an interrupted run")
+    save_resolved_config(cfg, out)
+    jobs = [(t, i) for t in cfg.tasks for i in range(cfg.episodes_per_task) if not _record_path(out, t, i).is_file()]
+    done = len(cfg.tasks) * cfg.episodes_per_task - len(jobs)
+    if done:
+        log.info(f"resuming: {done} episodes already finished, {len(jobs)} to go")
+    cfg_dict = {"out_dir": str(out), "seed": cfg.seed, "split": cfg.split,
+                "max_attempts_factor": cfg.max_attempts_factor, "sim": to_dict(cfg.sim)}
+    bar = progress(desc="collect", total=len(jobs), unit="ep")
+    if cfg.workers <= 1 or len(jobs) <= 1:
+        _init_worker(cfg_dict)
+        for job in jobs:
+            collect_one(job)
+            bar.update(1)
+    else:
+        ctx = mp.get_context("spawn")  # GL contexts do not survive fork
+        with ctx.Pool(min(cfg.workers, len(jobs)), initializer=_init_worker, initargs=(cfg_dict,)) as pool:
+            for _ in pool.imap_unordered(collect_one, jobs):
+                bar.update(1)
+    bar.close()
+    summary = summarize(out, cfg.tasks, cfg.episodes_per_task)
+    summary.update({"split": cfg.split, "seed": cfg.seed, "workers": cfg.workers,
+                    "episodes_per_task": cfg.episodes_per_task, "image_size": cfg.sim.image_size,
+                    "perturb": list(cfg.sim.perturb), "wall_time_s": round(time.perf_counter() - start, 2)})
+    write_json(out / "summary.json", summary)
+    t = summary["total"]
+    log.info(f"{t['episodes']} episodes in {out} ({t['successes']}/{t['attempts']} expert attempts succeeded, "
+             f"{summary['wall_time_s']:.0f} s)")
+    missing = [task for task, v in summary["tasks"].items() if v["episodes"] < cfg.episodes_per_task]
+    if missing:
+        log.warning(f"tasks with fewer than {cfg.episodes_per_task} episodes (expert failed every attempt): {missing}")
+    return 0

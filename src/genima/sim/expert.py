@@ -1,0 +1,129 @@
+"""Scripted experts: task waypoints -> IK -> smooth joint-space trajectories at 20 Hz (issue 3, item 3).
+
+A task gives :class:`Waypoint` s for the TCP (position, rotation, gripper, duration). ``linear`` segments move
+the TCP on a straight line (pulling a drawer along its rail), solved by IK at every control step with a warm
+start; the others interpolate joint space between IK solutions. Both use a minimum-jerk time law, so the
+joint trajectories are smooth. A gripper-only waypoint (``pos=None``) holds the arm while the gripper moves.
+
+:func:`plan` is what the expert *and* the oracle agent use: the joint trajectory from the current state,
+whose link poses (:class:`genima.kinematics.PandaKinematics`) are the ground-truth target spheres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from genima.constants import CONTROL_HZ
+from genima.sim import robot
+from genima.sim.ik import IKFailed, TcpIK
+
+
+@dataclass
+class Waypoint:
+    """A TCP target: world position (3,), rotation (3, 3), gripper open (1) / closed (0), duration in s."""
+
+    pos: np.ndarray | None
+    R: np.ndarray | None
+    gripper: float
+    duration: float
+    linear: bool = False
+
+
+@dataclass
+class Plan:
+    """Joint-position targets (N, 7) and gripper commands (N,): action t = (joints[t], gripper[t])."""
+
+    joints: np.ndarray
+    gripper: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.joints)
+
+    def actions(self) -> np.ndarray:
+        return np.concatenate([self.joints, self.gripper[:, None]], axis=1)
+
+
+class PlanningFailed(RuntimeError):
+    pass
+
+
+def min_jerk(n: int) -> np.ndarray:
+    """n samples in (0, 1] of the minimum-jerk time law ``10s^3 - 15s^4 + 6s^5``."""
+    s = np.arange(1, n + 1) / n
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def _slerp_R(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
+    import mujoco
+
+    q0, q1 = np.zeros(4), np.zeros(4)
+    mujoco.mju_mat2Quat(q0, R0.reshape(9))
+    mujoco.mju_mat2Quat(q1, R1.reshape(9))
+    if np.dot(q0, q1) < 0:
+        q1 = -q1
+    theta = np.arccos(np.clip(np.dot(q0, q1), -1.0, 1.0))
+    q = q0 if theta < 1e-06 else (np.sin((1 - s) * theta) * q0 + np.sin(s * theta) * q1) / np.sin(theta)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q / np.linalg.norm(q))
+    return R.reshape(3, 3)
+
+
+def _seeds(q: np.ndarray) -> list[np.ndarray]:
+    """Start configurations for a far IK target: the current one and the ready pose with the wrist rolled."""
+    seeds = [q]
+    for roll in (0.0, -np.pi / 2, np.pi / 2):
+        seed = robot.HOME_QPOS.copy()
+        seed[6] += roll
+        seeds.append(seed)
+    return seeds
+
+
+def _solve_far(ik: TcpIK, pos: np.ndarray, R: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """IK of a far target from several seeds; the solution closest to the ready posture and to ``q`` wins
+    (damped least squares from one seed may land in a wrist-twisted branch)."""
+    best, best_cost = None, np.inf
+    for seed in _seeds(q):
+        try:
+            sol = ik.solve(pos, R, seed, rest=robot.HOME_QPOS, null_gain=0.1, iters=300)
+        except IKFailed:
+            continue
+        cost = np.linalg.norm(sol - robot.HOME_QPOS) + np.linalg.norm(sol - q)
+        if cost < best_cost:
+            best, best_cost = sol, cost
+    if best is None:
+        raise IKFailed(f"no IK solution from {len(_seeds(q))} seeds for TCP at {np.round(pos, 3).tolist()}")
+    return best
+
+
+def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) -> Plan:
+    """The joint trajectory through ``waypoints`` starting at ``q_start``; raises :class:`PlanningFailed`.
+
+    The gripper command during a waypoint's motion is that waypoint's ``gripper``.
+    """
+    q = np.array(q_start, dtype=np.float64)
+    joints, grip = [], []
+    for i, wp in enumerate(waypoints):
+        n = max(1, round(wp.duration * CONTROL_HZ))
+        if wp.pos is None:  # hold the arm, move the gripper
+            joints += [q.copy()] * n
+            grip += [wp.gripper] * n
+            continue
+        try:
+            if wp.linear:
+                p0, R0 = ik.fk(q)
+                for s in min_jerk(n):
+                    q = ik.solve(p0 + s * (wp.pos - p0), _slerp_R(R0, wp.R, s), q, rest=q, tol_pos=1e-3, tol_rot=1e-2)
+                    joints.append(q.copy())
+                    grip.append(wp.gripper)
+            else:
+                q_goal = _solve_far(ik, wp.pos, wp.R, q)
+                q0 = q.copy()
+                for s in min_jerk(n):
+                    joints.append(q0 + s * (q_goal - q0))
+                    grip.append(wp.gripper)
+                q = q_goal
+        except IKFailed as exc:
+            raise PlanningFailed(f"waypoint {i}: {exc}") from None
+    return Plan(np.array(joints), np.array(grip, dtype=np.float64))

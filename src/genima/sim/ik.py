@@ -1,0 +1,61 @@
+"""Damped-least-squares inverse kinematics of the TCP on the MuJoCo model (a scratch ``MjData``).
+
+Used only by the scripted experts. Position and orientation error are solved together; a null-space term
+pulls towards a rest posture so that consecutive solutions stay on one smooth branch.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from genima.sim import robot
+
+
+class IKFailed(RuntimeError):
+    pass
+
+
+class TcpIK:
+    def __init__(self, model: mujoco.MjModel, arm_qpos: np.ndarray, arm_dof: np.ndarray, site: str = "tcp"):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.arm_qpos, self.arm_dof = arm_qpos, arm_dof
+        self.site = model.site(site).id
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.data.qpos[self.arm_qpos] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xpos[self.site].copy(), self.data.site_xmat[self.site].reshape(3, 3).copy()
+
+    def solve(self, pos: np.ndarray, R: np.ndarray, q_init: np.ndarray, rest: np.ndarray | None = None,
+              tol_pos: float = 5e-4, tol_rot: float = 5e-3, iters: int = 200, damping: float = 1e-3,
+              null_gain: float = 0.05) -> np.ndarray:
+        """Joint positions that put the TCP at ``pos`` with rotation ``R``; raises :class:`IKFailed`."""
+        q = np.array(q_init, dtype=np.float64)
+        rest = robot.HOME_QPOS if rest is None else rest
+        err = np.zeros(6)
+        for _ in range(iters):
+            cur_p, cur_R = self.fk(q)
+            err[:3] = pos - cur_p
+            # rotation error as the axis-angle of R * cur_R^T
+            dq_quat = np.zeros(4)
+            mujoco.mju_mat2Quat(dq_quat, (R @ cur_R.T).reshape(9))
+            mujoco.mju_quat2Vel(err[3:], dq_quat, 1.0)
+            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+                return q
+            mujoco.mj_comPos(self.model, self.data)
+            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
+            J = np.vstack([self._jacp[:, self.arm_dof], self._jacr[:, self.arm_dof]])
+            JJt = J @ J.T + damping * np.eye(6)
+            step = J.T @ np.linalg.solve(JJt, err)
+            null = (np.eye(len(q)) - np.linalg.pinv(J) @ J) @ (rest - q) * null_gain
+            step = step + null
+            norm = np.linalg.norm(step)
+            if norm > 0.3:
+                step *= 0.3 / norm
+            q = np.clip(q + step, robot.JOINT_LOWER + 1e-3, robot.JOINT_UPPER - 1e-3)
+        raise IKFailed(f"IK did not converge: position error {np.linalg.norm(err[:3]):.4f} m, "
+                       f"rotation error {np.linalg.norm(err[3:]):.4f} rad")
