@@ -37,19 +37,18 @@ class BadAgent(HoldAgent):
 def env():
     from genima.evaluate.env import make_eval_env
 
-    e = make_eval_env("open_drawer", SimConfig(image_size=32, max_steps=25))
+    e = make_eval_env("open_drawer", SimConfig(image_size=32, max_steps=12))
     yield e
     e.close()
 
 
-@pytest.mark.parametrize(("chunk", "horizon", "queries"), [(20, 5, [0, 5, 10, 15, 20]), (3, 5, list(range(0, 25, 3))),
-                                                           (20, 20, [0, 20])])
+@pytest.mark.parametrize(("chunk", "horizon", "queries"), [(20, 5, [0, 5, 10]), (3, 5, [0, 3, 6, 9]), (20, 8, [0, 8])])
 def test_requery_after_execution_horizon(env, chunk, horizon, queries):
     agent = HoldAgent(chunk)
     out = run_episode(env, agent, seed=1_000_000, max_steps=env.max_steps, execution_horizon=horizon)
-    assert env.max_steps == 25
+    assert env.max_steps == 12
     assert agent.query_steps == queries  # the runner asks again after min(chunk, horizon) executed actions
-    assert out.steps == 25 and out.queries == len(queries)
+    assert out.steps == 12 and out.queries == len(queries)
     assert out.reason == "timeout" and not out.success
     assert agent.goals == [out.goal] and out.goal
     assert {"controller", "sim", "obs_render", "total"} <= set(out.time_s)

@@ -102,12 +102,15 @@ def training_render_config(controller: Any) -> tuple[Any, str]:
     from genima.targets.config import RenderConfig
 
     source = str(getattr(controller.module, "source", "") or "")
-    info = Path(source) / INPUT_FOLDERS.get(controller.inputs, "controller") / "dataset.json" if source else None
-    if info is not None and info.is_file():
-        render = read_json(info).get("extra", {}).get("render")
-        if render:
-            return from_dict(RenderConfig, render, str(info)), str(info)
-    return RenderConfig(), f"defaults (training data {info or '?'} not found)"
+    # The stored source is the controller dataset itself, or (older checkpoints) the render output root.
+    candidates = [Path(source) / "dataset.json",
+                  Path(source) / INPUT_FOLDERS.get(controller.inputs, "controller") / "dataset.json"] if source else []
+    for info in candidates:
+        if info.is_file():
+            render = read_json(info).get("extra", {}).get("render")
+            if render:
+                return from_dict(RenderConfig, render, str(info)), str(info)
+    return RenderConfig(), f"render defaults (no render config found at {source or 'an unknown source'})"
 
 
 class OracleAgent(ControllerAgent):

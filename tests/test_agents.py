@@ -1,0 +1,141 @@
+"""Agents behind one interface: checkpoints that do not fit are refused; controller agents act in the real env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from genima.agents import build_agent
+from genima.agents.base import CheckpointMismatch
+from genima.evaluate.checkpoints import CheckpointSet, MissingCheckpoint, checkpoint_sets
+from genima.evaluate.config import EvalConfig
+from genima.sim.config import SimConfig
+
+
+def _train_controller(root, inputs: str, folder: str):
+    """A real `genima train controller` run (2 steps) of a tiny ACT on a tiny store of the given inputs."""
+    from control.helpers import make_controller_store, tiny_controller_config
+    from genima.control.config import TrainControllerConfig
+    from genima.control.train import run as train
+
+    make_controller_store(root / "targets" / folder, episodes=2, steps=8, size=32)
+    cfg = TrainControllerConfig(data=str(root / "targets"), out_dir=str(root / f"ckpt_{inputs}"),
+                                controller=tiny_controller_config(chunk_size=4))
+    cfg.controller.inputs = inputs
+    cfg.trainer.max_steps, cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = 2, 4, 1000
+    cfg.trainer.checkpoint_every_n_steps, cfg.trainer.tracking.wandb, cfg.trainer.tracking.local = 1, "disabled", "none"
+    train(cfg)
+    return root / f"ckpt_{inputs}"
+
+
+@pytest.fixture(scope="module")
+def rgb_controller(tmp_path_factory):
+    return _train_controller(tmp_path_factory.mktemp("ctrl"), "rgb", "controller_rgb")
+
+
+@pytest.fixture(scope="module")
+def sphere_controller(tmp_path_factory):
+    return _train_controller(tmp_path_factory.mktemp("ctrl"), "genima", "controller")
+
+
+@pytest.fixture(scope="module")
+def pixel_diffusion(tmp_path_factory):
+    """A real `genima train diffusion` run (2 steps) of a tiny pixel model on tiny diffusion pairs."""
+    from diffusion.diffusion_fakes import make_store
+    from genima.cli import main
+
+    root = tmp_path_factory.mktemp("diff")
+    make_store(root / "targets" / "diffusion", "diffusion_pairs")
+    assert main(["train", "diffusion", f"data={root / 'targets'}", f"out_dir={root / 'ckpt'}",
+                 "diffusion.pixel.channels=[16,32,32,32]", "trainer.batch_size=4", "trainer.max_steps=2",
+                 "trainer.val_every_n_steps=1000", "trainer.checkpoint_every_n_steps=2", "validation.max_frames=2",
+                 "validation.episodes_per_task=1", "trainer.tracking.wandb=disabled"]) == 0
+    return root / "ckpt"
+
+
+@pytest.fixture(scope="module")
+def env():
+    from genima.evaluate.env import make_eval_env
+
+    e = make_eval_env("open_drawer", SimConfig(image_size=48, max_steps=6))
+    yield e
+    e.close()
+
+
+def _sets(ckpt):
+    return checkpoint_sets(None, ckpt, 1)[0]
+
+
+@pytest.mark.slow
+def test_controller_of_the_wrong_kind_is_refused(rgb_controller):
+    with pytest.raises(CheckpointMismatch, match=r"inputs \['genima', 'full_context'\].*'rgb'"):
+        build_agent(EvalConfig(agent="oracle"), _sets(rgb_controller))
+    with pytest.raises(CheckpointMismatch, match=r"'diffusion-policy' controller.*'act'"):
+        build_agent(EvalConfig(agent="diffusion-policy"), _sets(rgb_controller))
+
+
+@pytest.mark.slow
+def test_paper_protocol_picks_the_newest_checkpoints(rgb_controller):
+    sets = checkpoint_sets(None, rgb_controller, 2)
+    assert [s.name for s in sets] == ["step-000001", "step-000002"]
+    with pytest.raises(MissingCheckpoint, match="holds 2 checkpoint"):
+        checkpoint_sets(None, rgb_controller, 3)
+
+
+@pytest.mark.slow
+def test_drawn_target_agents_refuse_the_wrong_diffusion_or_controller(pixel_diffusion, rgb_controller,
+                                                                     sphere_controller):
+    with pytest.raises(CheckpointMismatch, match=r"diffusion\.target=susie.*'spheres'"):
+        build_agent(EvalConfig(agent="susie"), checkpoint_sets(pixel_diffusion, rgb_controller, 1)[0])
+    with pytest.raises(CheckpointMismatch, match="'rgb'"):
+        build_agent(EvalConfig(agent="genima"), checkpoint_sets(pixel_diffusion, rgb_controller, 1)[0])
+
+
+def _episode(env, agent):
+    from genima.evaluate.episode import run_episode
+
+    chunks = []
+    out = run_episode(env, agent, seed=1_000_000, max_steps=6, execution_horizon=20,
+                      on_query=lambda i, c: chunks.append(c))
+    return out, chunks
+
+
+@pytest.mark.slow
+def test_act_baseline_acts_in_the_real_env(rgb_controller, env):
+    agent = build_agent(EvalConfig(agent="act"), _sets(rgb_controller))
+    out, chunks = _episode(env, agent)
+    assert out.steps == 6 and out.queries == 2  # chunks of 4 (the controller's chunk size)
+    assert chunks[0].shape == (4, 8) and set(np.unique(chunks[0][:, 7])) <= {0.0, 1.0}
+    assert out.time_s["controller"] > 0 and "diffusion" not in out.time_s
+    assert agent.describe()["controller_inputs"] == "rgb"
+
+
+@pytest.mark.slow
+def test_oracle_draws_ground_truth_targets_deterministically(sphere_controller, env):
+    agent = build_agent(EvalConfig(agent="oracle"), _sets(sphere_controller))
+    out, _ = _episode(env, agent)
+    first = agent.last_targets.copy()
+    assert first.shape == (64, 64, 3)  # the controller's 32 px views, tiled
+    assert out.time_s["render"] > 0 and out.time_s["controller"] > 0 and out.time_s["expert"] > 0
+    # the target of step t is the expert plan's command of step t+K-1, drawn from the env's own kinematics
+    poses, _ = agent.target(0)
+    assert np.allclose(poses, env.env.link_poses_of(agent._plan.joints[agent.K - 1]))
+    _episode(env, agent)
+    assert np.array_equal(agent.last_targets, first)  # same seed, same backgrounds and spheres
+
+
+@pytest.mark.slow
+def test_genima_agent_draws_then_controls(pixel_diffusion, sphere_controller, env):
+    agent = build_agent(EvalConfig(agent="genima"), checkpoint_sets(pixel_diffusion, sphere_controller, 1)[0])
+    out, chunks = _episode(env, agent)
+    assert out.queries == 2 and chunks[0].shape == (4, 8)
+    assert agent.last_targets.shape == (64, 64, 3) and agent.last_targets.dtype == np.uint8
+    assert out.time_s["diffusion"] > 0 and out.time_s["controller"] > 0
+    info = agent.describe()
+    assert info["diffusion_backend"] == "pixel" and info["diffusion_target"] == "spheres"
+
+
+def test_missing_controller_names_the_path(tmp_path):
+    with pytest.raises(MissingCheckpoint, match="nowhere"):
+        checkpoint_sets(None, tmp_path / "nowhere", 1)
+    assert checkpoint_sets(None, None, 3) == [CheckpointSet(name="")]
