@@ -1,13 +1,16 @@
 """Seed spaces: evaluation episodes never reuse the scenes of training demonstrations.
 
-* Training demos (``genima collect``) use base seeds ``collect.seed < EVAL_SEED_MIN``; the env seed of each
-  demo is recorded in its episode meta (``seed``).
+* Training demos (``genima collect``) hash (base seed, split, task, episode, attempt) into an env seed in
+  [0, 2^31) (:func:`genima.sim.collect.attempt_seed`, base ``collect.seed``, 0 by default) and record the
+  seed of every kept demo in its episode meta (``seed``).
 * Evaluation episode ``i`` of a task runs env seed ``eval.seed + i`` with ``eval.seed >= EVAL_SEED_MIN``
-  (default 1,000,000), the same seeds for every agent and checkpoint, so agents are compared on the same
-  scenes (paper §3: a fixed set of evaluation episodes).
+  (default 1,000,000): readable, consecutive, the same for every agent and checkpoint, so agents are compared
+  on the same scenes (paper §3: a fixed set of evaluation episodes).
 
-The rule is checked, not assumed: before any episode runs, :func:`check_disjoint` reads the seeds of the
-training demos (``eval.train_demos``) and refuses an evaluation whose seeds overlap them for a task.
+A hashed demo seed can land on an evaluation seed by chance (about 1 in 20 million per pair of 10 demos and
+10 episodes), so the rule is checked, not assumed: before any episode runs, :func:`check_disjoint` reads the
+seeds of the training demos (``eval.train_demos``) and refuses an evaluation whose seeds overlap them for a
+task.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from pathlib import Path
 
 from genima.errors import GenimaError
 
-#: Smallest evaluation base seed; collection base seeds stay below it.
+#: Smallest evaluation base seed (collection base seeds are small numbers, 0 by default).
 EVAL_SEED_MIN = 1_000_000
 
 

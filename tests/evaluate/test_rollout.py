@@ -1,0 +1,57 @@
+"""`genima eval` end to end with the scripted expert; resume; refusals before any episode runs."""
+
+from __future__ import annotations
+
+import json
+
+import imageio.v2 as imageio
+import pytest
+
+from genima.evaluate.checkpoints import MissingCheckpoint
+from genima.evaluate.config import EvalConfig
+from genima.evaluate.rollout import RunMismatch
+from genima.evaluate.rollout import run as evaluate
+from genima.sim.config import SimConfig
+
+
+def _cfg(out, **kw):
+    base = dict(agent="expert", tasks=["open_drawer"], episodes=1, workers=0, out_dir=str(out), train_demos="",
+                videos=1, sim=SimConfig(image_size=32))
+    return EvalConfig(**{**base, **kw})
+
+
+@pytest.mark.slow
+def test_expert_episode_video_eval_info_and_resume(tmp_path):
+    out = tmp_path / "eval"
+    assert evaluate(_cfg(out)) == 0
+    rec = json.loads((out / "episodes" / "open_drawer" / "0000.json").read_text())
+    assert rec["success"] and rec["reason"] == "success", rec.get("error")
+    assert rec["seed"] == 1_000_000 and 0 < rec["steps"] < 200 and rec["queries"] >= rec["steps"] / 20
+    assert {"sim", "obs_render", "expert", "total"} <= set(rec["time_s"])
+    reader = imageio.get_reader(out / rec["video"])
+    frames = [f for f in reader]
+    reader.close()
+    assert len(frames) >= rec["steps"] + 1 and frames[0].shape[-1] == 3
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["tasks"]["open_drawer"]["success_rate"] == 1.0 and info["mean_success_rate"] == 1.0
+    assert info["tasks"]["open_drawer"]["ci95"][0] < 1.0 and info["config"]["agent"] == "expert"
+    assert info["episodes_run_last"] == 1 and info["videos"] == [rec["video"]]
+
+    # Resume: one more episode runs, the recorded one is kept as it is.
+    before = (out / "episodes" / "open_drawer" / "0000.json").stat().st_mtime_ns
+    assert evaluate(_cfg(out, episodes=2, videos=0)) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["episodes_run_last"] == 1 and info["tasks"]["open_drawer"]["episodes"] == 2
+    assert (out / "episodes" / "open_drawer" / "0000.json").stat().st_mtime_ns == before
+
+    # Results of another setting never mix with these.
+    with pytest.raises(RunMismatch, match="execution_horizon"):
+        evaluate(_cfg(out, execution_horizon=5))
+
+
+def test_missing_checkpoint_is_refused_before_any_episode(tmp_path):
+    out = tmp_path / "eval"
+    missing = tmp_path / "no_such_controller"
+    with pytest.raises(MissingCheckpoint, match=str(missing)):
+        evaluate(_cfg(out, agent="oracle", controller_checkpoint=str(missing)))
+    assert not (out / "episodes").exists()
