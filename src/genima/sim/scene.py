@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from genima.sim import robot
-from genima.sim.assets import panda_dir
+from genima.sim.assets import render_panda_dir
 from genima.sim.geometry import lookat_mujoco_quat
 
 #: Physics step; 25 substeps per 20 Hz control step.
@@ -40,7 +40,7 @@ class CameraPlacement:
 CAMERAS: dict[str, CameraPlacement] = {
     "wrist": CameraPlacement(eye=(0.08, 0.0, 0.03), target=(0.0, 0.0, 0.25), fovy=65.0, body="hand",
                              up=(1.0, 0.0, 0.0)),
-    "front": CameraPlacement(eye=(1.55, 0.0, 1.2), target=(0.35, 0.0, 0.2), fovy=45.0),
+    "front": CameraPlacement(eye=(1.45, 0.0, 1.45), target=(0.3, 0.0, 0.15), fovy=45.0),
     "right_shoulder": CameraPlacement(eye=(-0.25, -0.8, 1.0), target=(0.45, 0.0, 0.15), fovy=45.0),
     "left_shoulder": CameraPlacement(eye=(-0.25, 0.8, 1.0), target=(0.45, 0.0, 0.15), fovy=45.0),
 }
@@ -160,7 +160,7 @@ def compile_scene(spec: mujoco.MjSpec) -> mujoco.MjModel:
 
 def build_spec(image_size: int) -> mujoco.MjSpec:
     """The scene without task objects; call ``task.build(spec)`` and ``spec.compile()`` after."""
-    spec = mujoco.MjSpec.from_file(str(panda_dir() / "panda.xml"))
+    spec = mujoco.MjSpec.from_file(str(render_panda_dir() / "panda.xml"))
     spec.modelname = "genima_scene"
     _tune_robot(spec)
     _set_options(spec, image_size)
