@@ -57,8 +57,13 @@ def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
     for h, s in ((5, 3), (10, 6), (20, 8)):
         make_run(res, f"eh{h}", "genima", {"open_drawer": (s, 10)}, ablation="execution_horizon",
                  ablation_value=str(h))
+    acc = tmp_path / "eval_targets"  # the shape `genima eval targets` writes
+    write_json(acc / "target_accuracy.json", {"backend": "pixel", "frames": 40, "detection_rate": 0.95,
+                                              "false_positive_rate": 0.1, "gripper_accuracy": 0.975,
+                                              "centre_error_px": {"median": 0.6, "p90": 2.5},
+                                              "per_link": {"tcp": {"centre_error_px": {"median": 0.4}}}})
     out = tmp_path / "report"
-    assert report(ReportConfig(results=[str(res)], out_dir=str(out))) == 0
+    assert report(ReportConfig(results=[str(res)], out_dir=str(out), target_accuracy=[str(acc)])) == 0
 
     md = (out / "report.md").read_text()
     # Table 1 layout: tasks as rows, the main agents as columns, best in bold; perturbed runs are not columns.
@@ -81,6 +86,8 @@ def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
     assert [r["value"] for r in abl] == ["5", "10", "20"]  # numeric order
     rows = json.loads((out / "plots" / "success_by_task.json").read_text())
     assert {"task": "average", "agent": "genima", "success": 70.0} in rows
+    assert "| eval_targets | pixel | 40 | 95.0 % | 10.0 % | 0.60 | 2.50 | 97.5 % |" in md
+    assert metrics["targets/eval_targets"] == {"detection_rate": 0.95, "median_px": 0.6, "gripper_accuracy": 0.975}
     # A sample target image was copied next to the report.
     assert list((out / "media").rglob("*.png"))
 

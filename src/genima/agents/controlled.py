@@ -55,15 +55,27 @@ def load_controller(path: str | Path, agent: str, device: str = "cpu") -> Any:
 
 
 class ControllerAgent(Agent):
-    """Feeds :meth:`controller_views` + joint state + goal to the controller; returns its chunk."""
+    """Feeds :meth:`controller_views` + joint state + goal to the controller; returns its chunk.
+
+    A controller trained with ``temporal_ensemble=true`` is queried every step and returns one action, the
+    ensemble of every earlier chunk's prediction for that step (ACT's temporal ensembling; paper appendix:
+    off by default).
+    """
 
     def __init__(self, controller: Any):
         super().__init__()
         self.controller = controller
         self.goal = ""
+        self.ensembler = None
+        if getattr(controller.config, "temporal_ensemble", False):
+            from genima.control.policy import TemporalEnsembler
+
+            self.ensembler = TemporalEnsembler(controller.chunk_size, controller.config.ensemble_m)
 
     def reset(self, goal: str) -> None:
         self.goal = goal
+        if self.ensembler is not None:
+            self.ensembler.reset()
 
     def controller_views(self, observation: Observation) -> np.ndarray:
         raise NotImplementedError
@@ -71,13 +83,15 @@ class ControllerAgent(Agent):
     def _act(self, observation: Observation) -> np.ndarray:
         views = self.controller_views(observation)
         with self.timings.measure("controller"):
-            return self.controller.predict(views, observation.joint_positions, float(observation.gripper_open),
-                                           self.goal)
+            chunk = self.controller.predict(views, observation.joint_positions, float(observation.gripper_open),
+                                            self.goal)
+        return chunk if self.ensembler is None else self.ensembler.update(chunk)[None]
 
     def describe(self) -> dict[str, Any]:
         c = self.controller
         return {"agent": self.name, "controller": str(c.path), "controller_backend": c.backend,
-                "controller_inputs": c.inputs, "view_size": c.view_size, "chunk_size": c.chunk_size}
+                "controller_inputs": c.inputs, "view_size": c.view_size, "chunk_size": c.chunk_size,
+                "temporal_ensemble": self.ensembler is not None}
 
 
 class RGBAgent(ControllerAgent):

@@ -43,12 +43,26 @@ class EvalConfig:
 
 @dataclass
 class EvalTargetsConfig:
+    """``genima eval targets`` (diffusion helper's; runs ``genima.diffusion.target_accuracy``)."""
+
     data: str = "outputs/targets"
     checkpoint: str = "outputs/checkpoints/diffusion"
     out_dir: str = "outputs/eval/targets"
+    episodes: str = choice("held-out", "held-out", "all",
+                           help="held-out: the episodes the checkpoint held out of training; all: every episode")
+    max_frames: int = value(200, ge=1, help="frames spread evenly over the chosen episodes")
+    steps: int | None = value(None, help="sampling steps; None: the checkpoint's default")
+    seed: int = 0
+    batch_size: int = value(8, ge=1)
+    images: int = value(8, ge=0, help="frames written to samples.png (observation | generated | ground truth)")
 
 
 @dataclass
 class ReportConfig:
-    results: list[str] = field(default_factory=lambda: ["outputs/eval"])
+    """``genima report``: Markdown/HTML pages, dvc metrics and plots files from evaluation folders."""
+
+    results: list[str] = value(["outputs/eval"], help="eval folders, or folders searched for eval_info.json")
     out_dir: str = "outputs/report"
+    target_accuracy: list[str] = value(["outputs/eval_targets"],
+                                       help="`genima eval targets` outputs (target_accuracy.json) shown if present")
+    title: str = "genima evaluation report"

@@ -94,10 +94,59 @@ def collect_media(runs: list[Run], out_dir: Path) -> dict[str, dict[str, list[st
     return media
 
 
+def target_accuracy(paths: list[str], out_dir: Path) -> list[dict[str, Any]]:
+    """Rows of drawn-target accuracy (``genima eval targets``) found at ``paths`` (folders or JSON files)."""
+    from genima.fileio import read_json
+
+    rows = []
+    for p in map(Path, paths):
+        files = [p] if p.is_file() else sorted(p.rglob("target_accuracy.json")) if p.is_dir() else []
+        for f in files:
+            try:
+                acc = read_json(f)
+                centre = acc.get("centre_error_px") or {}
+                row = {"name": f.parent.name, "backend": acc.get("backend", "?"), "frames": acc.get("frames", 0),
+                       "detection_rate": acc.get("detection_rate"),
+                       "false_positive_rate": acc.get("false_positive_rate"),
+                       "median_px": centre.get("median"), "p90_px": centre.get("p90"),
+                       "gripper_accuracy": acc.get("gripper_accuracy"),
+                       "per_link_median_px": {k: (v.get("centre_error_px") or {}).get("median")
+                                              for k, v in (acc.get("per_link") or {}).items()},
+                       "samples": None}
+            except (ValueError, AttributeError) as exc:
+                log.warning("skipping %s: %s", f, exc)
+                continue
+            if (f.parent / "samples.png").is_file():
+                row["samples"] = str(_copy(f.parent / "samples.png", out_dir / "media" / f"targets_{row['name']}.png")
+                                     .relative_to(out_dir))
+            rows.append(row)
+    return rows
+
+
+def _fmt(v: Any, pct_: bool = False) -> str:
+    if v is None:
+        return "–"
+    return f"{100 * v:.1f} %" if pct_ else f"{v:.2f}"
+
+
+def header_lines() -> list[str]:
+    import datetime
+    import subprocess
+
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    when = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
+    return [f"generated {when}" + (f", genima at git {rev}" if rev else "")]
+
+
 def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]],
-             media: dict[str, dict[str, list[str]]], runs: list[Run]) -> str:
+             media: dict[str, dict[str, list[str]]], runs: list[Run], accuracy: list[dict[str, Any]] | None = None,
+             title: str = "genima evaluation report") -> str:
     cols = table.columns
-    lines = ["# genima evaluation report", "",
+    lines = [f"# {title}", "", *header_lines(), "",
              "Success rates (%) per task, best of each row in bold (paper Table 1 layout); "
              "95 % Wilson intervals in the HTML page and in each run's eval_info.json.", ""]
     if cols:
@@ -116,6 +165,15 @@ def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]
         lines += ["## Seconds per episode", "", "| Run | " + " | ".join(keys) + " |", "|---|" + "---:|" * len(keys)]
         lines += [f"| {t['label']} | " + " | ".join(f"{t.get(k, 0.0):.2f}" for k in keys) + " |" for t in timings]
         lines.append("")
+    if accuracy:
+        lines += ["## Drawn-target accuracy (held-out frames, `genima eval targets`)", "",
+                  "| checkpoint | backend | frames | detected | false pos. | median centre error px | p90 px "
+                  "| gripper |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|"]
+        lines += [f"| {a['name']} | {a['backend']} | {a['frames']} | {_fmt(a['detection_rate'], True)} | "
+                  f"{_fmt(a['false_positive_rate'], True)} | {_fmt(a['median_px'])} | {_fmt(a['p90_px'])} | "
+                  f"{_fmt(a['gripper_accuracy'], True)} |" for a in accuracy]
+        lines += [""] + [f"![target samples]({a['samples']})" for a in accuracy if a["samples"]] + [""]
     if media:
         lines += ["## Drawn targets and rollouts", ""]
         for lab, m in media.items():
@@ -127,7 +185,8 @@ def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]
 
 
 def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, Any]],
-                media: dict[str, dict[str, list[str]]], runs: list[Run]) -> str:
+                media: dict[str, dict[str, list[str]]], runs: list[Run], accuracy: list[dict[str, Any]] | None = None,
+                title: str = "genima evaluation report") -> str:
     from jinja2 import Environment, PackageLoader, select_autoescape
 
     env = Environment(loader=PackageLoader("genima.evaluate", "templates"), autoescape=select_autoescape(["html"]))
@@ -144,7 +203,8 @@ def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, A
     keys = sorted({k for t in timings for k in t if k != "label"})
     return env.get_template("report.html.j2").render(
         columns=table.columns, rows=rows, figures=figures, timings=timings, timing_keys=keys, media=media,
-        runs=runs, escape=html.escape)
+        runs=runs, accuracy=accuracy or [], fmt=_fmt, title=title, header=" · ".join(header_lines()),
+        escape=html.escape)
 
 
 def run(cfg: ReportConfig) -> int:
@@ -167,10 +227,15 @@ def run(cfg: ReportConfig) -> int:
         if rows:
             write_json(out_dir / "plots" / f"{stem}.json", rows)
             _write_csv(out_dir / "plots" / f"{stem}.csv", rows)
-    write_json(out_dir / "metrics.json", metrics(runs))
+    accuracy = target_accuracy(cfg.target_accuracy, out_dir)
+    m = metrics(runs)
+    for a in accuracy:  # dvc metrics: drawn-target accuracy next to the success rates
+        m[f"targets/{a['name']}"] = {k: a[k] for k in ("detection_rate", "median_px", "gripper_accuracy")
+                                     if isinstance(a[k], (int, float))}
+    write_json(out_dir / "metrics.json", m)
     timings = timing_rows(runs)
     media = collect_media(runs, out_dir)
-    write_text(out_dir / "report.md", markdown(table, figures, timings, media, runs))
-    write_text(out_dir / "report.html", render_html(table, figures, timings, media, runs))
+    write_text(out_dir / "report.md", markdown(table, figures, timings, media, runs, accuracy, cfg.title))
+    write_text(out_dir / "report.html", render_html(table, figures, timings, media, runs, accuracy, cfg.title))
     log.info("report of %d run(s) -> %s", len(runs), out_dir / "report.html")
     return 0
