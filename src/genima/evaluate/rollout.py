@@ -186,7 +186,11 @@ def summarize(cfg: EvalConfig, sets: list[CheckpointSet], out_dir: Path, agent_i
 def prepare(cfg: EvalConfig) -> tuple[list[CheckpointSet], dict[str, Any]]:
     """Everything refused before any episode runs: checkpoints, fit of checkpoint and agent, seeds."""
     from genima.agents import agent_needs, build_agent
+    from genima.sim.tasks import task_names
 
+    unknown = [t for t in cfg.tasks if t not in task_names()]
+    if unknown:
+        raise GenimaError(f"eval.tasks: unknown task(s) {unknown}; known: {task_names()}")
     needs = agent_needs(cfg.agent)
     sets = checkpoint_sets(cfg.diffusion_checkpoint if "diffusion" in needs else None,
                            cfg.controller_checkpoint if "controller" in needs else None, cfg.checkpoints)
