@@ -32,7 +32,7 @@ from genima.kinematics import PandaKinematics  # noqa: E402
 from genima.seeding import rng as seeded_rng  # noqa: E402
 from genima.sim.cameras import CameraRig  # noqa: E402
 from genima.sim.config import SimConfig  # noqa: E402
-from genima.sim.expert import Plan, plan_waypoints  # noqa: E402
+from genima.sim.expert import Plan, PlanningFailed, plan_waypoints  # noqa: E402
 from genima.sim.ik import TcpIK  # noqa: E402
 from genima.sim.physics import Physics, SimulationUnstable  # noqa: E402
 from genima.sim.tasks import get_task  # noqa: E402
@@ -102,6 +102,8 @@ class PandaEnv(gym.Env):
         self.steps += 1
         failed = self.failure_reason is not None
         success = (not failed) and self.task.success(self.physics)
+        if not failed:
+            self.task.after_step(self.physics)
         obs = self.observation(render=not failed)
         truncated = self.steps >= self.max_steps and not success and not failed
         return obs, float(success), bool(success or failed), bool(truncated), self._info(success)
@@ -152,8 +154,17 @@ class PandaEnv(gym.Env):
         return self.task.success(self.physics)
 
     def expert_plan(self) -> Plan:
-        """The scripted expert's joint trajectory from the current state (call right after :meth:`reset`)."""
-        return plan_waypoints(self._ik, self.task.waypoints(self.physics), self.physics.joint_positions)
+        """The scripted expert's joint trajectory from the current state (call right after :meth:`reset`).
+
+        Raises :class:`genima.sim.expert.PlanningFailed` when no alternative of the task is feasible.
+        """
+        errors = []
+        for option in self.task.waypoint_options(self.physics):
+            try:
+                return plan_waypoints(self._ik, option, self.physics.joint_positions)
+            except PlanningFailed as exc:
+                errors.append(str(exc))
+        raise PlanningFailed("; ".join(errors))
 
     def link_poses_of(self, joint_positions: np.ndarray) -> np.ndarray:
         """World poses (..., 4, 4, 4) of LINK_NAMES for joint positions (..., 7) (e.g. a plan's future)."""

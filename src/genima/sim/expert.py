@@ -11,6 +11,7 @@ whose link poses (:class:`genima.kinematics.PandaKinematics`) are the ground-tru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,9 @@ class Waypoint:
     gripper: float
     duration: float
     linear: bool = False
+    #: Optional Cartesian path ``s in (0, 1] -> (pos, R)`` followed instead of the straight line (e.g. an arc
+    #: about a hinge); ``pos``/``R`` should equal ``path(1)``.
+    path: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass
@@ -111,10 +115,11 @@ def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) ->
             grip += [wp.gripper] * n
             continue
         try:
-            if wp.linear:
+            if wp.linear or wp.path is not None:
                 p0, R0 = ik.fk(q)
                 for s in min_jerk(n):
-                    q = ik.solve(p0 + s * (wp.pos - p0), _slerp_R(R0, wp.R, s), q, rest=q, tol_pos=1e-3, tol_rot=1e-2)
+                    pos, R = wp.path(s) if wp.path is not None else (p0 + s * (wp.pos - p0), _slerp_R(R0, wp.R, s))
+                    q = ik.solve(pos, R, q, rest=q, tol_pos=1e-3, tol_rot=1e-2, accept_pos=6e-3, accept_rot=0.1)
                     joints.append(q.copy())
                     grip.append(wp.gripper)
             else:

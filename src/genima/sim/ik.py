@@ -32,8 +32,13 @@ class TcpIK:
 
     def solve(self, pos: np.ndarray, R: np.ndarray, q_init: np.ndarray, rest: np.ndarray | None = None,
               tol_pos: float = 5e-4, tol_rot: float = 5e-3, iters: int = 200, damping: float = 1e-3,
-              null_gain: float = 0.05) -> np.ndarray:
-        """Joint positions that put the TCP at ``pos`` with rotation ``R``; raises :class:`IKFailed`."""
+              null_gain: float = 0.05, accept_pos: float | None = None, accept_rot: float | None = None) -> np.ndarray:
+        """Joint positions that put the TCP at ``pos`` with rotation ``R``; raises :class:`IKFailed`.
+
+        Without convergence to ``tol_*``, the best iterate is still returned if it is within ``accept_*``
+        (path following: a few millimetres off is absorbed by the compliant grasp).
+        """
+        best_q, best_err = None, np.inf
         q = np.array(q_init, dtype=np.float64)
         rest = robot.HOME_QPOS if rest is None else rest
         err = np.zeros(6)
@@ -44,8 +49,11 @@ class TcpIK:
             dq_quat = np.zeros(4)
             mujoco.mju_mat2Quat(dq_quat, (R @ cur_R.T).reshape(9))
             mujoco.mju_quat2Vel(err[3:], dq_quat, 1.0)
-            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+            ep, er = np.linalg.norm(err[:3]), np.linalg.norm(err[3:])
+            if ep < tol_pos and er < tol_rot:
                 return q
+            if accept_pos is not None and ep < accept_pos and er < accept_rot and ep + 0.1 * er < best_err:
+                best_q, best_err = q.copy(), ep + 0.1 * er
             mujoco.mj_comPos(self.model, self.data)
             mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
             J = np.vstack([self._jacp[:, self.arm_dof], self._jacr[:, self.arm_dof]])
@@ -57,5 +65,7 @@ class TcpIK:
             if norm > 0.3:
                 step *= 0.3 / norm
             q = np.clip(q + step, robot.JOINT_LOWER + 1e-3, robot.JOINT_UPPER - 1e-3)
+        if best_q is not None:
+            return best_q
         raise IKFailed(f"IK did not converge: position error {np.linalg.norm(err[:3]):.4f} m, "
                        f"rotation error {np.linalg.norm(err[3:]):.4f} rad")

@@ -96,6 +96,15 @@ class Task(ABC):
     def waypoints(self, physics: Physics) -> list[Waypoint]:
         """Expert TCP waypoints from the state right after reset."""
 
+    def after_step(self, physics: Physics) -> None:
+        """Visual consequences of the state (a lamp lights up); called after every control step."""
+        return None
+
+    def waypoint_options(self, physics: Physics) -> list[list[Waypoint]]:
+        """Alternative expert plans, tried in order until one is kinematically feasible (e.g. the two
+        half-turn-symmetric grasps of the gripper)."""
+        return [self.waypoints(physics)]
+
     def object_geoms(self, model: mujoco.MjModel) -> list[int]:
         """Geoms of the task objects (recoloured by the ``object_color`` perturbation)."""
         root = model.body(self.root).id
