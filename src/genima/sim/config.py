@@ -20,7 +20,7 @@ class SimConfig:
 class CollectConfig:
     """``genima collect``: scripted-expert demonstrations into an episode store."""
 
-    tasks: list[str] = field(default_factory=lambda: ["open_drawer"])
+    tasks: list[str] = field(default_factory=lambda: ["open_drawer", "push_button", "pick_up_cup"])
     episodes_per_task: int = value(20, ge=1)
     split: str = "train"
     out_dir: str = "outputs/demos/train"
