@@ -19,7 +19,7 @@ class EvalConfig:
     """
 
     agent: str = choice("genima", *AGENTS)
-    tasks: list[str] = field(default_factory=lambda: ["open_drawer", "push_button", "open_box"])
+    tasks: list[str] = field(default_factory=lambda: ["open_drawer", "push_button", "pick_up_cup"])
     episodes: int = value(10, ge=1, help="episodes per task (paper: 50)")
     seed: int = value(1_000_000, ge=1_000_000, help="base of the evaluation seeds; training uses seeds < 1,000,000")
     workers: int = value(2, ge=0, help="worker processes running episodes in parallel; 0 = in this process")
