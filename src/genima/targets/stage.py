@@ -278,9 +278,10 @@ def run(cfg: RenderConfig) -> int:
             for key in todo:
                 bar.update(_work(key)[1])
         else:
-            # fork: workers start in milliseconds instead of re-importing the package (seconds); safe because
-            # the parent holds no GL context and the workers run no OpenMP/torch ops.
-            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+            # fast renderer: fork, workers start in milliseconds instead of re-importing the package (seconds);
+            # safe as the workers run no GL/OpenMP/torch ops. pyrender: spawn, a forked GL context deadlocks.
+            fork = cfg.renderer == "fast" and "fork" in mp.get_all_start_methods()
+            ctx = mp.get_context("fork" if fork else "spawn")
             with ctx.Pool(workers, initializer=_init_worker, initargs=(job,)) as p:
                 for _, n in p.imap_unordered(_work, todo):
                     bar.update(n)
