@@ -17,3 +17,24 @@ class BenchConfig:
     store_steps: int = value(50, ge=1)
     store_image_size: int = value(256, ge=16)
     store_reads: int = value(300, ge=1)
+    # controller (genima bench controller): ACT latency at batch 1 and loader vs training-step throughput
+    controller_iters: int = value(20, ge=1, help="timed ACT predictions per variant (after warm-up)")
+    controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
+    controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
+    controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")
+    # eval (genima bench eval): episodes/min with 1 and 2 workers, and the time split per part
+    eval_tasks: list[str] = value(["open_drawer"], help="tasks of the eval benchmark")
+    eval_episodes: int = value(4, ge=1, help="episodes per task and run")
+    eval_agents: list[str] = value(["expert", "genima"], help="agents measured (genima needs trained checkpoints)")
+    eval_workers: list[int] = value([1, 2], help="worker counts compared (the first is the baseline)")
+    eval_diffusion_checkpoint: str = "outputs/checkpoints/diffusion"
+    eval_controller_checkpoint: str = "outputs/checkpoints/controller"
+    eval_image_size: int = value(128, ge=16, help="camera images of the benchmark episodes")
+    # render (genima bench render): pyrender vs the fast sphere renderer, and the render stage end to end
+    render_frames: int = value(40, ge=1, help="frames of 4 views rendered by each renderer")
+    render_size: int = value(256, ge=16, help="pixels per view of the renderer comparison")
+    render_demos: str = value("", help="a demos dataset for the stage timing; empty: a synthetic one")
+    render_stage_episodes: int = value(2, ge=1)
+    render_stage_steps: int = value(40, ge=1)
+    render_stage_image_size: int = value(128, ge=16)
+    render_stage_view_size: int = value(64, ge=16)
