@@ -115,8 +115,11 @@ class Physics:
         d = self.data
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise SimulationUnstable(f"NaN in the simulation state at t={d.time:.2f} s")
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            raise SimulationUnstable(f"bad accelerations (exploding contacts) at t={d.time:.2f} s")
+        W = mujoco.mjtWarning
+        for warning, what in ((W.mjWARN_BADQPOS, "NaN or huge positions"), (W.mjWARN_BADQVEL, "NaN or huge velocities"),
+                              (W.mjWARN_BADQACC, "bad accelerations (exploding contacts)")):
+            if d.warning[warning].number > 0:  # MuJoCo reset the state itself; the episode is lost anyway
+                raise SimulationUnstable(f"{what} at t={d.time:.2f} s")
         fast = float(np.max(np.abs(d.qvel)))
         if fast > MAX_QVEL:
             raise SimulationUnstable(f"joint velocity {fast:.0f} exceeds {MAX_QVEL:.0f} at t={d.time:.2f} s")

@@ -1,0 +1,103 @@
+"""``genima collect``: a valid demos dataset, summary, resume after a kill, determinism, bad input."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from genima.constants import LINK_NAMES, VIEW_ORDER
+from genima.data.schema import EpisodeKey, demo_arrays
+from genima.data.store import EpisodeStore
+from genima.fileio import read_json
+from genima.sim.collect import run
+from genima.sim.config import CollectConfig, SimConfig
+from genima.sim.tasks import UnknownTaskError
+
+SIZE = 16
+
+
+def _cfg(out, **kw) -> CollectConfig:
+    base = {"tasks": ["push_button"], "episodes_per_task": 2, "workers": 1, "seed": 7, "out_dir": str(out),
+            "sim": SimConfig(image_size=SIZE)}
+    base.update(kw)
+    return CollectConfig(**base)
+
+
+def _arrays(root, key):
+    return EpisodeStore(root).read(key)[1]
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos")
+    assert run(_cfg(out)) == 0
+    return out
+
+
+def test_dataset_follows_the_demos_contract(collected):
+    store = EpisodeStore(collected)
+    assert store.info.kind == "demos" and store.info.view_order == list(VIEW_ORDER)
+    assert len(store.info.cameras) == len(VIEW_ORDER) and store.info.image_size == SIZE
+    assert store.keys() == [EpisodeKey("push_button", 0), EpisodeKey("push_button", 1)]
+    specs = demo_arrays(len(VIEW_ORDER), SIZE, len(LINK_NAMES))
+    ep = store.read_episode(EpisodeKey("push_button", 0))
+    for name, spec in specs.items():
+        arr = getattr(ep, name)
+        lead = () if not spec.per_step else (ep.num_steps,)
+        assert arr.shape == (*lead, *spec.shape), name
+        assert arr.dtype == np.dtype(spec.dtype), name
+    assert ep.success and ep.task == "push_button" and ep.goal and ep.fps == 20
+    assert ep.gripper_open[0] == 1 and ep.gripper_open.min() == 0  # the expert closes the gripper
+    np.testing.assert_array_equal(ep.actions[-1], ep.actions[-2])  # the final step holds the last target
+    summary = read_json(collected / "summary.json")
+    assert summary["tasks"]["push_button"]["episodes"] == 2
+    assert summary["tasks"]["push_button"]["attempts"] >= summary["tasks"]["push_button"]["successes"] == 2
+    assert summary["total"]["episodes"] == 2 and summary["wall_time_s"] > 0
+    assert (collected / "config.yaml").is_file()
+
+
+def test_resume_after_a_kill_redoes_only_the_missing_episode(collected):
+    store = EpisodeStore(collected)
+    done, lost = store.path(EpisodeKey("push_button", 0)), store.path(EpisodeKey("push_button", 1))
+    original = _arrays(collected, EpisodeKey("push_button", 1))
+    mtime = os.stat(done).st_mtime_ns
+    # a kill during episode 1: its file and record are gone, a temporary file is left behind
+    os.unlink(lost)
+    os.unlink(collected / "records" / "push_button" / "000001.json")
+    (lost.parent / ".000001.h5.tmp-999-abc").write_bytes(b"partial")
+    assert run(_cfg(collected)) == 0
+    assert os.stat(done).st_mtime_ns == mtime  # untouched
+    redone = _arrays(collected, EpisodeKey("push_button", 1))
+    for name, arr in original.items():
+        np.testing.assert_array_equal(redone[name], arr, err_msg=name)
+    assert not list(lost.parent.glob(".*tmp*"))
+
+
+@pytest.mark.slow
+def test_same_seed_same_arrays_with_two_workers(collected, tmp_path):
+    assert run(_cfg(tmp_path, workers=2)) == 0
+    for index in (0, 1):
+        key = EpisodeKey("push_button", index)
+        a, b = _arrays(collected, key), _arrays(tmp_path, key)
+        assert sorted(a) == sorted(b)
+        for name in a:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=f"{key} {name}")
+
+
+def test_unknown_task_is_refused_before_writing(tmp_path):
+    with pytest.raises(UnknownTaskError, match=r"valid tasks: .*push_button"):
+        run(_cfg(tmp_path / "out", tasks=["push_button", "open_fridge"]))
+    assert not (tmp_path / "out").exists()
+
+
+def test_failed_attempts_are_counted_with_their_reason(tmp_path, monkeypatch):
+    from genima.sim import physics as physics_module
+
+    monkeypatch.setattr(physics_module, "MAX_QVEL", 1e-6)  # every attempt "explodes"
+    assert run(_cfg(tmp_path, episodes_per_task=1, max_attempts_factor=2)) == 0
+    summary = read_json(tmp_path / "summary.json")["tasks"]["push_button"]
+    assert summary == {"attempts": 2, "successes": 0, "episodes": 0, "expert_success_rate": 0.0,
+                       "failure_reasons": {"unstable simulation": 2}}
+    assert EpisodeStore(tmp_path).keys() == []
