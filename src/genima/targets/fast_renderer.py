@@ -62,6 +62,7 @@ class FastSphereRenderer(SphereRenderer):
     def __init__(self, spec: SphereSpec):
         super().__init__(spec)
         self._thresholds = -band_cos_thresholds(spec).astype(np.float32)  # increasing
+        self._edges = np.concatenate([[-np.inf], self._thresholds, [np.inf]]).astype(np.float32)
         self._stripe = np.asarray(spec.stripe_color, dtype=np.float32)
 
     def render_frames(self, frames: Sequence[Frame]) -> list[SphereImages]:
@@ -124,41 +125,46 @@ class FastSphereRenderer(SphereRenderer):
             start = stop
 
     def _draw_pass(self, sp: _Spheres, idx, x0, y0, nx, npix, w, h) -> tuple[np.ndarray, ...]:
-        """Shade the boxes of spheres ``idx``, row by row: per-row constants are computed once per row and
-        spread over its pixels with one ``np.repeat``."""
+        """Shade spheres ``idx`` row by row: each row covers only the span where rays pass within the
+        radius plus an anti-aliasing margin (solved in closed form per row), per-row constants are computed
+        once and spread over the row's pixels with one ``np.repeat``."""
         f32 = np.float32
         ny = npix[idx] // nx[idx]
         row_sphere = np.repeat(idx, ny)
-        first_row = np.cumsum(ny) - ny
-        row_in_box = np.arange(len(row_sphere)) - np.repeat(first_row, ny)
-        row_y = (y0[row_sphere] + row_in_box).astype(f32)
-        row_len = nx[row_sphere]
-        fx, fy, cx, cy = (a.astype(f32) for a in sp.intr[row_sphere].T)
-        cen = sp.center[row_sphere].astype(f32)
-        ccx, ccy, ccz = cen[:, 0], cen[:, 1], cen[:, 2]
-        ax = sp.x_axis[row_sphere]
-        r = sp.radius[row_sphere].astype(f32)
+        row_in_box = np.arange(len(row_sphere)) - np.repeat(np.cumsum(ny) - ny, ny)
+        row_y = y0[row_sphere] + row_in_box
+        fx, fy, cx, cy = sp.intr[row_sphere].T
+        cen = sp.center[row_sphere]
+        ccx, ccy, ccz = cen.T
+        r = sp.radius[row_sphere]
+        f = 0.5 * (fx + fy)
         dy = (row_y - cy) / fy
-        is_last_row = (row_in_box == np.repeat(ny, ny) - 1).astype(f32)
+        cc = (cen * cen).sum(1)
+        A, B = dy * ccy + ccz, dy * dy + 1.0
+        xa, xb = self._row_spans(ccx, A, B, cc, r + 1.5 * np.sqrt(cc) / f, fx, cx,
+                                 x0[row_sphere], x0[row_sphere] + nx[row_sphere] - 1)
+        row_len = np.maximum(xb - xa + 1, 0)
+        ax = sp.x_axis[row_sphere].astype(np.float64)
         per_row = np.stack([
-            1.0 / fx,                                     # 0: d(dx)/d(pixel)
-            (x0[row_sphere].astype(f32) - cx) / fx,       # 1: dx at the first pixel of the row
-            dy * dy + 1.0,                                # 2: |d|^2 - dx^2
-            ccx,                                          # 3
-            dy * ccy + ccz,                               # 4: d.c - dx*ccx
-            (cen * cen).sum(1),                           # 5: |c|^2
-            r,                                            # 6
-            0.5 * (fx + fy),                              # 7: focal length for the pixel footprint
-            ax[:, 0],                                     # 8
-            dy * ax[:, 1] + ax[:, 2],                     # 9
-            (cen * ax).sum(1),                            # 10: c.x_axis
-            row_len.astype(f32),                          # 11
-            is_last_row,                                  # 12
-            *sp.color[row_sphere].T,                      # 13-15
+            1.0 / fx,                          # 0: d(dx)/d(pixel)
+            (xa - cx) / fx,                    # 1: dx at the first pixel of the span
+            B,                                 # 2: |d|^2 - dx^2
+            ccx,                               # 3
+            A,                                 # 4: d.c - dx*ccx
+            cc,                                # 5: |c|^2
+            r,                                 # 6
+            f,                                 # 7: focal length for the pixel footprint
+            ax[:, 0],                          # 8
+            dy * ax[:, 1] + ax[:, 2],          # 9: d.x_axis - dx*ax0
+            (cen * ax).sum(1),                 # 10: c.x_axis
+            1.0 / fy,                          # 11
+            dy,                                # 12
+            ccy,                               # 13
+            ax[:, 1],                          # 14
+            *sp.color[row_sphere].T,           # 15-17
         ]).astype(f32)
         P = np.repeat(per_row, row_len, axis=1)
-        row_start = np.cumsum(row_len) - row_len
-        k = (np.arange(int(row_len.sum())) - np.repeat(row_start, row_len)).astype(f32)
+        k = (np.arange(int(row_len.sum())) - np.repeat(np.cumsum(row_len) - row_len, row_len)).astype(f32)
         dx = k * P[0] + P[1]
         dd = dx * dx + P[2]
         b = dx * P[3] + P[4]
@@ -173,34 +179,60 @@ class FastSphereRenderer(SphereRenderer):
         ok = (b > 0) & (t > Z_NEAR)
         cov = np.where(ok, np.clip(0.5 - rho * P[7] * dd / np.maximum(b, 1e-9), 0.0, 1.0), 0.0)
         hit &= ok
-        colour = P[13:16]
+        colour = P[15:18]
         if self.spec.stripes:
-            frac = self._coloured_fraction((t * (dx * P[8] + P[9]) - P[10]) / r, P[11], P[12])
+            frac = self._coloured_fraction(P, dx, dd, b, t, r)
             rgb = self._stripe[:, None] + frac * (colour - self._stripe[:, None])
         else:
             rgb = colour
         keep = cov > 0
-        base = sp.view_id[row_sphere] * (h * w) + row_y.astype(np.int64) * w + x0[row_sphere]
+        base = sp.view_id[row_sphere] * (h * w) + row_y * w + xa
         pix = (np.repeat(base, row_len) + k.astype(np.int64))[keep]
         cov = cov[keep]
         return pix, t[keep], rgb[:, keep] * cov, cov, hit[keep]
 
-    def _coloured_fraction(self, n_x: np.ndarray, row_len: np.ndarray, is_last_row: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _row_spans(ccx, A, B, cc, r_outer, fx, cx, box_x0, box_x1) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel span of each row whose rays pass within ``r_outer`` of the centre.
+
+        A ray ``d = (dx, dy, 1)`` passes within ``r`` iff ``(d.c)^2 >= (|c|^2 - r^2) |d|^2``: a quadratic
+        ``a2 dx^2 + a1 dx + a0 >= 0`` in ``dx`` per row. For ``a2 >= 0`` (the sphere reaches the camera's x
+        axis line, or contains the camera) the whole box row is kept.
+        """
+        C = cc - r_outer * r_outer
+        a2 = ccx * ccx - C
+        a1 = 2.0 * A * ccx
+        a0 = A * A - C * B
+        q = a1 * a1 - 4.0 * a2 * a0
+        bounded = a2 < 0
+        root = np.sqrt(np.maximum(q, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo = np.where(bounded, (-a1 + root) / (2.0 * a2), -np.inf)  # a2 < 0 flips the order
+            hi = np.where(bounded, (-a1 - root) / (2.0 * a2), np.inf)
+            u_lo, u_hi = np.nan_to_num(cx + fx * lo, nan=-1e9), np.nan_to_num(cx + fx * hi, nan=1e9)
+        xa = np.maximum(box_x0, np.floor(np.clip(u_lo, -1e9, 1e9))).astype(np.int64)
+        xb = np.minimum(box_x1, np.ceil(np.clip(u_hi, -1e9, 1e9))).astype(np.int64)
+        empty = bounded & (q < 0)
+        return xa, np.where(empty, xa - 1, xb)
+
+    def _coloured_fraction(self, P, dx, dd, b, t, r) -> np.ndarray:
         """Fraction of each pixel in a coloured band: a box filter across the nearest band edge, whose
-        distance in pixels is its distance in ``n_x`` over the screen-space gradient of ``n_x`` (finite
-        differences to the right and downward neighbours in the box)."""
+        distance in pixels is its distance in ``n_x`` (x of the normal in the link frame) over the analytic
+        screen-space gradient of ``n_x``: moving the hit point ``p = t d`` by one pixel keeps it on the
+        sphere, ``dt/du = -t n_0 / (f_x (n.d))``, so ``dn_x/du = t/(f_x r) (a_0 - n_0 (a.d)/(n.d))``
+        (``a`` the link x axis, ``n`` the normal, camera frame; likewise for v)."""
+        ad = dx * P[8] + P[9]
+        n_x = (t * ad - P[10]) / r
         v = -n_x
         band = np.searchsorted(self._thresholds, v, side="right")
-        edges = np.concatenate([[-np.inf], self._thresholds, [np.inf]]).astype(np.float32)
+        edges = self._edges
         dist = np.minimum(v - edges[band], edges[band + 1] - v)
-        n = len(v)
-        gx = np.zeros_like(v)
-        gx[:-1] = np.abs(v[1:] - v[:-1])
-        gx[1:] = np.maximum(gx[1:], np.abs(v[1:] - v[:-1]))  # either neighbour (also ends of rows)
-        step = row_len.astype(np.int64)
-        nb = np.arange(n) + np.where(is_last_row > 0, -step, step)
-        gy = np.abs(v[np.clip(nb, 0, n - 1)] - v)
-        inside = np.clip(0.5 + dist / (gx + gy + 1e-6), 0.0, 1.0)  # fraction in this pixel's own band
+        nd = (t * dd - b) / r
+        ratio = ad / np.where(np.abs(nd) > 1e-3, nd, -1e-3)
+        n0 = (t * dx - P[3]) / r
+        n1 = (t * P[12] - P[13]) / r
+        grad = t / r * (np.abs(P[8] - n0 * ratio) * P[0] + np.abs(P[14] - n1 * ratio) * P[11])
+        inside = np.clip(0.5 + dist / (grad + 1e-6), 0.0, 1.0)  # fraction in this pixel's own band
         return np.where(band % 2 == 0, inside, 1.0 - inside)
 
 
@@ -219,7 +251,9 @@ def _resolve(entries: tuple[np.ndarray, ...], rgba: np.ndarray, depth_out: np.nd
         pos = np.minimum(np.searchsorted(pl, pw), len(pl) - 1)
         at_loser = np.flatnonzero(pl[pos] == pw)  # winners that have spheres behind them
         order = at_loser[np.argsort(pw[at_loser])]
-        e = order[np.searchsorted(pw[order], pix[lose])]
+        pos = np.minimum(np.searchsorted(pw[order], pix[lose]), max(len(order) - 1, 0))
+        found = (pw[order[pos]] == pix[lose]) if len(order) else np.zeros(len(lose), bool)
+        lose, e = lose[found], order[pos[found]]  # (a loser always has a winner in its pass)
         rest = 1.0 - cov_w[e]
         for ch in range(3):
             np.add.at(rgb_w[ch], e, rgb[ch, lose] * rest)
