@@ -26,3 +26,14 @@ def tiny_models(tmp_path_factory) -> Path:
     for backend in ("sd-turbo", "sdxl-turbo", "instruct-pix2pix", "taesd"):
         build_tiny(backend, root / backend)
     return root
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """On the shared 2-core machine two torch threads are ~4x slower than one (DESIGN.md); restored after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -80,6 +80,20 @@ class TargetAccuracy:
         if gripper_open is not None and (counts[OPEN] or counts[CLOSED]):
             self.gripper_right += int((counts[OPEN] > counts[CLOSED]) == bool(gripper_open))
 
+    def state(self) -> dict[str, Any]:
+        """Picklable counts (to gather the shards of several DDP ranks)."""
+        return {"cells": {f"{v}\x1f{lk}": c for (v, lk), c in self.cells.items()}, "frames": self.frames,
+                "gripper_right": self.gripper_right}
+
+    def merge(self, state: dict[str, Any]) -> None:
+        """Add the counts of another accumulator's :meth:`state`."""
+        for key, c in state["cells"].items():
+            mine = self.cells[tuple(key.split("\x1f"))]  # type: ignore[index]
+            for name, value in c.items():
+                mine[name] = mine[name] + value
+        self.frames += state["frames"]
+        self.gripper_right += state["gripper_right"]
+
     def _pool(self, cells: list[dict[str, Any]]) -> dict[str, Any]:
         present = sum(c["present"] for c in cells)
         absent = sum(c["absent"] for c in cells)

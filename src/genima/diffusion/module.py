@@ -145,11 +145,17 @@ class DiffusionModule(L.LightningModule):
                 self._grid.append(np.concatenate([obs[i], gen[i], tgt[i]], axis=1))
 
     def on_validation_epoch_end(self) -> None:
-        if self._accuracy is not None and self._accuracy.frames:
-            summary = self._accuracy.summary()
-            # Each rank scores its own shard of held-out frames; the means are averaged over ranks.
-            for k, v in scalar_metrics(summary).items():
-                self.log(k, v, sync_dist=True)
+        accuracy = self._accuracy
+        if accuracy is not None and self.trainer.world_size > 1 and torch.distributed.is_initialized():
+            # Each rank scored its shard of the held-out frames: pool the counts so every rank logs the same.
+            states: list[Any] = [None] * self.trainer.world_size
+            torch.distributed.all_gather_object(states, accuracy.state())
+            accuracy = TargetAccuracy(accuracy.colors, accuracy.links)
+            for state in states:
+                accuracy.merge(state)
+        if accuracy is not None and accuracy.frames:
+            for k, v in scalar_metrics(accuracy.summary()).items():
+                self.log(k, v)
         if self._grid and self.trainer.is_global_zero:
             grid = np.concatenate(self._grid, axis=0)  # rows: observation | generated | ground truth
             buf = io.BytesIO()
