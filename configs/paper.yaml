@@ -12,6 +12,22 @@ eval:
   episodes: 25
   sim:
     image_size: 256
+train_diffusion:
+  # Appendix "Diffusion Agent hyperparameters" (Genima and SuSIE; SuSIE: diffusion.target=susie) and
+  # official-implementation-notes.md. 200 epochs of the paper's demos at batch 24 -> set max_steps to match.
+  diffusion:
+    backend: sd-turbo
+    model_id: stabilityai/sd-turbo
+    steps: 10  # Euler Ancestral at test time, guidance 0
+  optim: {lr: 1.0e-5, weight_decay: 1.0e-2, warmup_steps: 500, lr_schedule: constant, ema: false}
+  augment: {color_jitter: [0.2, 0.2, 0.1, 0.05], crop_padding: 16}  # jitter: conditioning image only; same crop
+  trainer:
+    batch_size: 24
+    precision: bf16-mixed
+    gradient_clip_val: 1.0
+    max_steps: 100000
+    val_every_n_steps: 2000
+    checkpoint_every_n_steps: 5000
 train_controller:
   # Appendix "Controller hyperparameters" (Genima controller, ACT and SuSIE baselines) and
   # official-implementation-notes.md. For the Diffusion Policy baseline (appendix table) add:

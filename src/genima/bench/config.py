@@ -22,6 +22,14 @@ class BenchConfig:
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")
+    controller_threads: int = value(0, ge=0, help="torch threads of the controller benchmark (0: torch's default)")
+    # sim (genima bench sim): env steps/s with 4 views rendered, demos/min with 1 vs 2 collect workers
+    sim_task: str = value("open_drawer", help="task of the sim benchmark")
+    sim_image_sizes: list[int] = value([256, 128], help="view sizes timed (first = the paper's)")
+    sim_steps: int = value(60, ge=1, help="timed env steps per setting")
+    sim_collect_episodes: int = value(4, ge=1, help="demos collected per worker setting")
+    sim_collect_image_size: int = value(128, ge=16)
+    sim_workers: list[int] = value([1, 2], help="collect worker counts compared (the first is the baseline)")
     # eval (genima bench eval): episodes/min with 1 and 2 workers, and the time split per part
     eval_tasks: list[str] = value(["open_drawer"], help="tasks of the eval benchmark")
     eval_episodes: int = value(4, ge=1, help="episodes per task and run")
@@ -38,3 +46,10 @@ class BenchConfig:
     render_stage_steps: int = value(40, ge=1)
     render_stage_image_size: int = value(128, ge=16)
     render_stage_view_size: int = value(64, ge=16)
+    # diffusion (genima bench diffusion): real SD-Turbo architecture (random weights), tiled vs 4 views, steps
+    diffusion_steps: list[int] = value([1, 4, 10], help="sampling steps compared at the tiled size (first = baseline)")
+    diffusion_tiled_size: int = value(512, ge=64, help="tiled image (paper: 512 = 4 x 256 views)")
+    diffusion_repeats: int = value(1, ge=1, help="timed calls per variant (best of)")
+    diffusion_dtype: str = value("float32", help="float32 | bfloat16 | float16 (GPU)")
+    diffusion_device: str = value("auto", help="auto | cpu | cuda")
+    diffusion_compile: bool = value(False, help="also time torch.compile (UNet + ControlNet), GPU only sensible")
