@@ -74,13 +74,19 @@ def _slerp_R(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
     return R.reshape(3, 3)
 
 
+#: A posture with the hand pointing forward, a little down (handles on fronts of furniture).
+FORWARD_QPOS = np.array([0.0, 0.35, 0.0, -1.9, 0.0, 2.85, 0.785398])
+
+
 def _seeds(q: np.ndarray) -> list[np.ndarray]:
-    """Start configurations for a far IK target: the current one and the ready pose with the wrist rolled."""
+    """Start configurations for a far IK target: the current one, the ready and the forward postures with
+    the wrist rolled."""
     seeds = [q]
-    for roll in (0.0, -np.pi / 2, np.pi / 2):
-        seed = robot.HOME_QPOS.copy()
-        seed[6] += roll
-        seeds.append(seed)
+    for base in (robot.HOME_QPOS, FORWARD_QPOS):
+        for roll in (0.0, -np.pi / 2, np.pi / 2):
+            seed = base.copy()
+            seed[6] += roll
+            seeds.append(seed)
     return seeds
 
 

@@ -16,8 +16,10 @@ from genima.sim import robot
 from genima.sim.scene import TIMESTEP, build_spec, compile_scene
 
 SUBSTEPS = round(1.0 / (CONTROL_HZ * TIMESTEP))
-#: Joint speed (rad/s or m/s) beyond which we call the simulation unstable (the Panda's limit is ~2.6 rad/s).
+#: Arm joint speed (rad/s) beyond which we call the simulation unstable (the Panda's limit is ~2.6 rad/s);
+#: loose objects may spin fast when dropped, so any other degree of freedom gets ``MAX_QVEL_ANY``.
 MAX_QVEL = 50.0
+MAX_QVEL_ANY = 1000.0
 
 
 class SimulationUnstable(GenimaError, RuntimeError):
@@ -120,6 +122,9 @@ class Physics:
                               (W.mjWARN_BADQACC, "bad accelerations (exploding contacts)")):
             if d.warning[warning].number > 0:  # MuJoCo reset the state itself; the episode is lost anyway
                 raise SimulationUnstable(f"{what} at t={d.time:.2f} s")
+        arm = float(np.max(np.abs(d.qvel[self.arm_qvel])))
+        if arm > MAX_QVEL:
+            raise SimulationUnstable(f"arm joint velocity {arm:.0f} exceeds {MAX_QVEL:.0f} at t={d.time:.2f} s")
         fast = float(np.max(np.abs(d.qvel)))
-        if fast > MAX_QVEL:
-            raise SimulationUnstable(f"joint velocity {fast:.0f} exceeds {MAX_QVEL:.0f} at t={d.time:.2f} s")
+        if fast > MAX_QVEL_ANY:
+            raise SimulationUnstable(f"velocity {fast:.0f} exceeds {MAX_QVEL_ANY:.0f} at t={d.time:.2f} s")

@@ -1,5 +1,9 @@
 """Shared expert for handle tasks: grasp a handle, then slide it or swing it about a hinge.
 
+Handles are round bars parallel to the joint axis (hinge tasks), so the hand can keep its orientation
+(or turn only part of the way, ``turn_hand``) while the grasp point follows the arc: the bar rolls
+in the closed fingers.
+
 One code path, parameterised per task (issue 3: "no copy-pasted variants"): a task module builds its object
 and declares the joint, the handle site, the grasp direction and the motion; :class:`HandleTask` does the
 rest (success = the joint moved past ``success_value``; any step counts, as in RLBench).
@@ -37,6 +41,8 @@ class HandleTask(Task):
     #: Extra tilt of the approach towards world -z (degrees), for comfortable Panda wrists.
     pitch_down: ClassVar[float] = 0.0
     move_duration: ClassVar[float] = 2.5
+    #: Fraction of the hinge rotation the hand follows (the rest the bar rolls in the fingers).
+    turn_hand: ClassVar[float] = 0.0
     pre_distance: ClassVar[float] = 0.10
     grasp_depth: ClassVar[float] = 0.005
     retreat: ClassVar[float] = 0.08
@@ -74,8 +80,10 @@ class HandleTask(Task):
             end, R_end = target, R
         else:
             def arc(s: float) -> tuple[np.ndarray, np.ndarray]:
+                # Only the grasp point follows the hinge; the hand keeps its orientation and the round handle
+                # bar (parallel to the hinge) turns inside the closed fingers, which keeps the wrist in range.
                 Rs = axis_angle(axis, self.travel * s)
-                return anchor + Rs @ (handle - anchor), Rs @ R
+                return anchor + Rs @ (handle - anchor), axis_angle(axis, self.turn_hand * self.travel * s) @ R
 
             end, R_end = arc(1.0)
             moves.append(Waypoint(end, R_end, 0.0, self.move_duration, path=arc))
