@@ -242,6 +242,13 @@ def render_episode(key: EpisodeKey, cfg: RenderConfig, pool: FramePool, renderer
     return T
 
 
+def _warm_up_frame() -> tuple[list[Camera], np.ndarray, bool]:
+    from genima.targets.synthetic import arm_poses, rig_cameras
+
+    poses = arm_poses(0.0)
+    return rig_cameras(16, poses[-1]), poses, True
+
+
 def _work(key: EpisodeKey) -> tuple[EpisodeKey, int]:
     job: _Job = _WORKER["job"]
     return key, render_episode(key, job.cfg, job.pool, _renderer(job.cfg))
@@ -281,6 +288,8 @@ def run(cfg: RenderConfig) -> int:
             # fast renderer: fork, workers start in milliseconds instead of re-importing the package (seconds);
             # safe as the workers run no GL/OpenMP/torch ops. pyrender: spawn, a forked GL context deadlocks.
             fork = cfg.renderer == "fast" and "fork" in mp.get_all_start_methods()
+            if fork:  # compile (or load) the numba kernel once here, so the forked workers inherit it
+                make_renderer("fast", cfg.spheres).render(*_warm_up_frame())
             ctx = mp.get_context("fork" if fork else "spawn")
             with ctx.Pool(workers, initializer=_init_worker, initargs=(job,)) as p:
                 for _, n in p.imap_unordered(_work, todo):
