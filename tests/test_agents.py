@@ -139,3 +139,23 @@ def test_missing_controller_names_the_path(tmp_path):
     with pytest.raises(MissingCheckpoint, match="nowhere"):
         checkpoint_sets(None, tmp_path / "nowhere", 1)
     assert checkpoint_sets(None, None, 3) == [CheckpointSet(name="")]
+
+
+@pytest.mark.slow
+def test_paper_protocol_end_to_end(rgb_controller, tmp_path):
+    import json
+
+    from genima.evaluate.rollout import run as evaluate
+
+    out = tmp_path / "eval"
+    cfg = EvalConfig(agent="act", tasks=["open_drawer"], episodes=1, workers=0, checkpoints=2, out_dir=str(out),
+                     controller_checkpoint=str(rgb_controller), train_demos="", videos=1,
+                     sim=SimConfig(image_size=32, max_steps=6))
+    assert evaluate(cfg) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["protocol"] == "mean over the newest 2 checkpoints"
+    assert set(info["per_checkpoint"]) == {"step-000001", "step-000002"}
+    assert info["tasks"]["open_drawer"]["episodes"] == 2  # the same seed once per checkpoint
+    for name in ("step-000001", "step-000002"):
+        rec = json.loads((out / "episodes" / name / "open_drawer" / "0000.json").read_text())
+        assert rec["seed"] == 1_000_000 and rec["checkpoint"] == name and (out / rec["video"]).is_file()
