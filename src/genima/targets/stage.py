@@ -4,8 +4,11 @@ Writes one EpisodeStore per variant under ``OUT`` (``render.variants``), one out
 with the same key:
 
 * ``diffusion`` (kind ``diffusion_pairs``): ``observation`` = tiled views at t, ``target`` = the same with the
-  spheres of step ``min(t+K, T-1)`` drawn on top, ``sphere_uv``/``sphere_visible`` (projected centres),
-  ``target_gripper_open``; meta carries the ``prompt`` (:func:`genima.targets.prompt.make_prompt`).
+  spheres of step ``tk = min(t+K, T-1)`` drawn on top (in the cameras of step t), ``sphere_uv`` (V, L, 2) =
+  link positions of step tk projected into each view (pixels of the output size), ``sphere_visible`` (V, L) =
+  in front of the camera with the centre inside the image (0 for links not drawn), ``target_gripper_open`` =
+  the observed gripper state at tk (it picks the gripper sphere's colour); meta carries the ``prompt``
+  (:func:`genima.targets.prompt.make_prompt`).
 * ``susie`` (``susie_pairs``): the same, but ``target`` = the tiled observation at ``min(t+K, T-1)``.
 * ``controller`` (``controller_samples``): ``views`` = spheres over random backgrounds (paper Fig. 3), joint
   state and actions; ``controller_full_context``: spheres over the real observation; ``controller_rgb``: the
@@ -204,6 +207,7 @@ def render_episode(key: EpisodeKey, cfg: RenderConfig, pool: FramePool, renderer
     source = BackgroundSource(cfg.backgrounds, pool)
     stores = {v: EpisodeStore(Path(cfg.out_dir) / v) for v in cfg.variants}
     layout = tile if cfg.tiled else (lambda views: views)
+    drawn_links = np.array([link in cfg.spheres.links for link in LINK_NAMES], dtype=np.uint8)
     writers = {v: st.writer(key, {**out_meta, "prompt": prompt} if v in ("diffusion", "susie") else out_meta)
                for v, st in stores.items()}
     try:
@@ -216,7 +220,7 @@ def render_episode(key: EpisodeKey, cfg: RenderConfig, pool: FramePool, renderer
                 tk = int(target_step[t])
                 with_spheres = composite(img.rgba, obs[t])
                 uv, vis = zip(*(project_links(c, link_poses[tk]) for c in cams[t]), strict=True)
-                pairs = {"sphere_uv": np.stack(uv), "sphere_visible": np.stack(vis),
+                pairs = {"sphere_uv": np.stack(uv), "sphere_visible": np.stack(vis) * drawn_links,
                          "target_gripper_open": grip[tk]}
                 state = {"joint_positions": arrays["joint_positions"][t], "gripper_open": grip[t],
                          "actions": arrays["actions"][t]}
