@@ -74,6 +74,9 @@ def _slerp_R(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
     return R.reshape(3, 3)
 
 
+#: Largest joint change per 50 ms step on a Cartesian path (the Panda's joint speed limit is ~2.2-2.6 rad/s).
+MAX_JOINT_STEP = 0.15
+
 #: A posture with the hand pointing forward, a little down (handles on fronts of furniture).
 FORWARD_QPOS = np.array([0.0, 0.35, 0.0, -1.9, 0.0, 2.85, 0.785398])
 
@@ -125,7 +128,11 @@ def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) ->
                 p0, R0 = ik.fk(q)
                 for s in min_jerk(n):
                     pos, R = wp.path(s) if wp.path is not None else (p0 + s * (wp.pos - p0), _slerp_R(R0, wp.R, s))
+                    q_prev = q
                     q = ik.solve(pos, R, q, rest=q, tol_pos=1e-3, tol_rot=1e-2, accept_pos=6e-3, accept_rot=0.1)
+                    jump = float(np.max(np.abs(q - q_prev)))
+                    if jump > MAX_JOINT_STEP:  # a wrist flip: the Cartesian path crosses a singularity
+                        raise IKFailed(f"joint jump of {jump:.2f} rad in one step (singularity on the path)")
                     joints.append(q.copy())
                     grip.append(wp.gripper)
             else:

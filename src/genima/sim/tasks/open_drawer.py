@@ -63,7 +63,10 @@ class OpenDrawer(Task):
     def success(self, physics) -> bool:
         return physics.joint_qpos("drawer_middle_slide") >= OPEN_DISTANCE
 
-    def waypoints(self, physics) -> list[Waypoint]:
+    def waypoint_options(self, physics) -> list[list[Waypoint]]:
+        return [self.waypoints(physics), self.waypoints(physics, flip=True)]
+
+    def waypoints(self, physics, flip: bool = False) -> list[Waypoint]:
         handle = physics.site_pos("drawer_middle_handle")
         _, R_root = physics.body_pose(self.root)
         out = R_root[:, 0]  # the cabinet's front normal, pointing at the robot
@@ -74,7 +77,7 @@ class OpenDrawer(Task):
             pitch = np.deg2rad(pitch_deg)
             approach = -np.cos(pitch) * out + np.sin(pitch) * np.array([0.0, 0.0, -1.0])
             finger = np.cross(bar, approach)
-            finger *= np.sign(finger[2])  # "up-forward": the Panda's natural wrist branch
+            finger *= np.sign(finger[2]) * (-1.0 if flip else 1.0)  # "up-forward": the Panda's natural wrist
             return approach, grasp_rotation(approach, finger)
 
         approach, R = grasp(30.0)
