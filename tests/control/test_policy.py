@@ -110,3 +110,12 @@ def test_temporal_ensembling_weights_older_predictions_first():
     np.testing.assert_allclose(a[:7], (1.0 + w * 10.0) / (1 + w))
     ens.reset()
     np.testing.assert_array_equal(ens.update(second), second[0])
+
+
+def test_temporal_ensembling_follows_the_checkpoint_config(saved, tmp_path):
+    module, path, _ = saved
+    assert Controller.load(path).temporal_ensembler() is None  # paper: off
+    module.cfg.temporal_ensemble = True
+    _save(module, tmp_path / "te.ckpt")
+    ens = Controller.load(tmp_path / "te.ckpt").temporal_ensembler()
+    assert isinstance(ens, TemporalEnsembler) and ens.chunk_size == module.cfg.chunk_size

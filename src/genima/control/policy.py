@@ -128,6 +128,11 @@ class Controller:
     def stats(self) -> dict[str, np.ndarray]:
         return self.policy.normalizer.stats()
 
+    def temporal_ensembler(self) -> TemporalEnsembler | None:
+        """A fresh ensembler when the checkpoint's config turns temporal ensembling on (paper: off), else None."""
+        cfg = self.config
+        return TemporalEnsembler(cfg.chunk_size, cfg.ensemble_m) if cfg.temporal_ensemble else None
+
     # --- inference ----------------------------------------------------------------------------------------
     def _views_array(self, views: np.ndarray | Mapping[str, np.ndarray]) -> np.ndarray:
         if isinstance(views, Mapping):

@@ -122,11 +122,15 @@ class MultiViewEncoder(nn.Module):
         super().__init__()
         self.backbone = FilmResNet18(cond_dim, width=width, pretrained=pretrained, norm=norm)
         self.out_channels = self.backbone.out_channels
+        #: False runs one backbone call per view (the original ACT's loop over cameras; kept for the benchmark)
+        self.batch_views = True
 
     def forward(self, views: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         B, V = views.shape[:2]
-        flat = views.flatten(0, 1)
-        if self.backbone.conv1.weight.is_contiguous(memory_format=torch.channels_last):
-            flat = flat.contiguous(memory_format=torch.channels_last)
+        channels_last = self.backbone.conv1.weight.is_contiguous(memory_format=torch.channels_last)
+        fmt = torch.channels_last if channels_last else torch.contiguous_format
+        if not self.batch_views:
+            return torch.stack([self.backbone(views[:, v].contiguous(memory_format=fmt), cond) for v in range(V)], 1)
+        flat = views.flatten(0, 1).contiguous(memory_format=fmt)
         feats = self.backbone(flat, cond.repeat_interleave(V, dim=0))
         return feats.reshape(B, V, *feats.shape[1:])

@@ -1,0 +1,206 @@
+"""``genima bench controller``: ACT inference latency and training-data throughput, as ratios in one run.
+
+1. Latency of ``Controller.predict`` at batch 1 for the paper-size ACT (4 views of 256x256, ResNet-18 width 64,
+   hidden 256, 4 encoder / 6 decoder layers, FF 2048), end to end from uint8 views to a (20, 8) chunk.
+   Baseline: fp32 with one backbone call per view (the original ACT's loop over cameras). Variants: the 4 views
+   batched through the backbone in one call, bf16 autocast, channels_last, torch.compile.
+2. Samples/s of the training data loader with the paper's augmentations (256 px, 4 views) for 1 and 2 worker
+   processes, against samples/s of a training step (forward + backward + AdamW) of the same model, at the
+   paper's and at the tiny profile's sizes.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from genima.bench.common import print_table, save_results
+from genima.bench.config import BenchConfig
+from genima.bench.store import synthetic_frames
+from genima.constants import ACTION_DIM, NUM_JOINTS, VIEW_ORDER
+from genima.control.config import ControllerConfig
+from genima.control.dataset import ControllerDataset
+from genima.control.module import ControllerModule
+from genima.control.policy import Controller
+from genima.data.language import HashedTextEncoder
+from genima.data.schema import DatasetInfo, EpisodeKey
+from genima.data.store import EpisodeStore
+from genima.log import get_logger
+
+log = get_logger(__name__)
+GOAL = "open the top drawer"
+
+
+def paper_controller_config() -> ControllerConfig:
+    """The ACT of configs/paper.yaml (random weights: the speed does not depend on them)."""
+    cfg = ControllerConfig()
+    cfg.vision.width, cfg.vision.norm = 64, "frozen_bn"
+    a = cfg.act
+    a.hidden_dim, a.num_heads, a.enc_layers, a.dec_layers, a.vae_enc_layers, a.ff_dim = 256, 8, 4, 6, 4, 2048
+    return cfg
+
+
+def _stats() -> dict[str, np.ndarray]:
+    z7, o7, z8, o8 = np.zeros(NUM_JOINTS), np.ones(NUM_JOINTS), np.zeros(ACTION_DIM), np.ones(ACTION_DIM)
+    return {"action_mean": z8, "action_std": o8, "action_min": -o8, "action_max": o8,
+            "state_mean": z7, "state_std": o7, "state_min": -o7, "state_max": o7}
+
+
+def _controller(cfg: ControllerConfig, size: int, lang_dim: int = 512) -> Controller:
+    torch.manual_seed(0)
+    module = ControllerModule(cfg, _stats(), lang_dim, len(VIEW_ORDER), size)
+    return Controller(module, HashedTextEncoder(lang_dim))
+
+
+def _inputs(size: int) -> tuple[np.ndarray, np.ndarray]:
+    g = np.random.default_rng(0)
+    return g.integers(0, 255, (len(VIEW_ORDER), size, size, 3), dtype=np.uint8), g.normal(size=NUM_JOINTS)
+
+
+def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
+    """Every variant is built and warmed up first, then timed in interleaved rounds (one call of each variant
+    per round), so that load changes on a shared machine hit all variants alike; min and median per variant."""
+    size = 256
+    variants: list[tuple[str, dict[str, Any], bool]] = [
+        ("fp32, one backbone call per view (baseline)", {"precision": "fp32"}, False),
+        ("fp32, 4 views in one call", {"precision": "fp32"}, True),
+        ("fp32, batched + channels_last", {"precision": "fp32", "channels_last": True}, True),
+        ("bf16 autocast, batched", {"precision": "bf16"}, True),
+        ("bf16 autocast, batched + channels_last", {"precision": "bf16", "channels_last": True}, True),
+    ]
+    if cfg.controller_compile:
+        variants += [("fp32, batched + channels_last + torch.compile",
+                      {"precision": "fp32", "channels_last": True, "compile": True}, True),
+                     ("bf16, batched + channels_last + torch.compile",
+                      {"precision": "bf16", "channels_last": True, "compile": True}, True)]
+    views, joints = _inputs(size)
+    rows: list[dict[str, Any]] = []
+    ready: list[tuple[dict[str, Any], Controller]] = []
+    for name, opts, batched in variants:
+        log.info(f"bench controller: latency, building and warming up: {name}")
+        row: dict[str, Any] = {"variant": name, "times": []}
+        rows.append(row)
+        c = _controller(paper_controller_config(), size)
+        c.policy.vision.batch_views = batched
+        try:
+            c.optimize(**opts)
+            for _ in range(3):
+                c.predict(views, joints, 1.0, GOAL)
+        except Exception as exc:  # e.g. torch.compile without a working compiler
+            log.info(f"bench controller: {name} failed: {exc}")
+            row["error"] = str(exc).splitlines()[0][:200]
+            continue
+        ready.append((row, c))
+    for i in range(cfg.controller_iters):
+        log.info(f"bench controller: latency round {i + 1}/{cfg.controller_iters}")
+        for row, c in ready:
+            t0 = time.perf_counter()
+            c.predict(views, joints, 1.0, GOAL)
+            row["times"].append(time.perf_counter() - t0)
+        log.info("  " + ", ".join(f"{r['times'][-1] * 1e3:.0f} ms" for r, _ in ready))
+    for row in rows:
+        if row["times"]:
+            row["ms"] = min(row["times"]) * 1e3
+            row["median_ms"] = statistics.median(row["times"]) * 1e3
+            row["hz"] = 1e3 / row["ms"]
+    base = rows[0].get("ms")
+    for r in rows:
+        if "ms" in r and base:
+            r["speedup"] = base / r["ms"]
+    return rows
+
+
+def _bench_store(root: Path, size: int, episodes: int = 3, steps: int = 24) -> EpisodeStore:
+    """A synthetic ``controller_samples`` store (render-like frames), reused across runs."""
+    if (root / "dataset.json").is_file():
+        store = EpisodeStore(root)
+        if len(store) == episodes:
+            return store
+    store = EpisodeStore.create(root, DatasetInfo(kind="controller_samples", fps=20, image_size=size))
+    g = np.random.default_rng(0)
+    for e in range(episodes):
+        if EpisodeKey("bench", e) in store:
+            continue
+        joints = np.cumsum(g.normal(0, 0.01, (steps, NUM_JOINTS)), axis=0)
+        actions = np.concatenate([joints, np.ones((steps, 1))], axis=1)
+        store.write(EpisodeKey("bench", e), {"task": "bench", "goal": GOAL},
+                    {"views": synthetic_frames(steps, size, e), "joint_positions": joints,
+                     "gripper_open": np.ones(steps, np.uint8), "actions": actions})
+    return store
+
+
+def _loader_rate(ds: ControllerDataset, workers: int, batch: int, batches: int) -> float:
+    """Samples/s after the first batch (worker start-up excluded)."""
+    sampler = torch.randint(0, len(ds), (batch * (batches + 1),), generator=torch.Generator().manual_seed(0))
+    from genima.seeding import limit_threads
+
+    loader = DataLoader(ds, batch_size=batch, sampler=sampler.tolist(), num_workers=workers,
+                        worker_init_fn=lambda _: limit_threads(1))
+    it = iter(loader)
+    next(it)
+    t0 = time.perf_counter()
+    n = sum(b["views"].shape[0] for b in it)
+    return n / (time.perf_counter() - t0)
+
+
+def _train_step_rate(cfg: ControllerConfig, ds: ControllerDataset, batch: int, repeats: int) -> float:
+    torch.manual_seed(0)
+    module = ControllerModule(cfg, _stats(), ds.goal_embeddings[GOAL].shape[0], ds.num_views, ds.view_size)
+    opt = module.configure_optimizers()
+    data = torch.utils.data.default_collate([ds[i] for i in range(batch)])
+    times = []
+    for _ in range(repeats + 1):
+        t0 = time.perf_counter()
+        loss = module.policy.loss(data)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - t0)
+    return batch / statistics.median(times[1:])
+
+
+def throughput_table(cfg: BenchConfig) -> list[dict[str, Any]]:
+    rows = []
+    tiny = ControllerConfig()
+    for profile, size, model_cfg in (("paper", 256, paper_controller_config()), ("tiny", 64, tiny)):
+        store = _bench_store(Path(cfg.out_dir) / f"controller_store_{size}", size)
+        emb = {GOAL: HashedTextEncoder(512 if profile == "paper" else tiny.language.dim).encode([GOAL])[0]}
+        ds = ControllerDataset(store.root, store.keys(), model_cfg.chunk_size, emb, model_cfg.augment)
+        row: dict[str, Any] = {"profile": profile, "view_size": size}
+        for workers in (1, 2):
+            log.info(f"bench controller: loader, {profile}, {workers} worker(s)")
+            row[f"loader_{workers}w"] = _loader_rate(ds, workers, cfg.controller_batch_size,
+                                                     cfg.controller_loader_batches)
+        log.info(f"bench controller: training step, {profile}")
+        row["train_step"] = _train_step_rate(model_cfg, ds, cfg.controller_batch_size, cfg.repeats)
+        row["loader_2w_over_step"] = row["loader_2w"] / row["train_step"]
+        rows.append(row)
+    return rows
+
+
+def run(cfg: BenchConfig) -> int:
+    Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
+    if cfg.controller_threads:
+        torch.set_num_threads(cfg.controller_threads)
+    threads = torch.get_num_threads()
+    latency = latency_table(cfg)
+    save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency, "throughput": None})
+    throughput = throughput_table(cfg)
+    path = save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency,
+                                                     "throughput": throughput})
+    print_table(f"ACT latency, batch 1, 4 views of 256x256, paper-size model ({threads} torch threads)",
+                [(r["variant"], f"{r['ms']:.1f}", f"{r['median_ms']:.1f}", f"{r['hz']:.1f}", f"{r['speedup']:.2f}x")
+                 if "ms" in r else (r["variant"], "failed", "-", "-", r["error"][:60]) for r in latency],
+                ("variant", "best ms", "median ms", "Hz (best)", "vs baseline"))
+    print_table(f"training samples/s (batch {cfg.controller_batch_size}, augmentations on)",
+                [(r["profile"], str(r["view_size"]), f"{r['loader_1w']:.1f}", f"{r['loader_2w']:.1f}",
+                  f"{r['train_step']:.2f}", f"{r['loader_2w_over_step']:.1f}x") for r in throughput],
+                ("profile", "view px", "loader 1 worker", "loader 2 workers", "train step", "loader/step"))
+    print(f"\nresults: {path}")
+    return 0
