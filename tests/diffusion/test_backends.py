@@ -36,7 +36,9 @@ def _frozen_and_trained(b) -> tuple[dict, dict]:
 @pytest.mark.parametrize("backend,lora", [("sd-turbo", 0), ("sdxl-turbo", 0), ("instruct-pix2pix", 0),
                                           ("instruct-pix2pix", 4)])
 def test_one_step_trains_only_the_trainable_part_and_round_trips(backend, lora, tiny_models, tmp_path) -> None:
-    cfg, b = _make(backend, tiny_models, tmp_path, lora=LoraConfig(rank=lora))
+    checkpointing = backend == "sd-turbo"
+    cfg, b = _make(backend, tiny_models, tmp_path, lora=LoraConfig(rank=lora), gradient_checkpointing=checkpointing)
+    assert b.trainable.is_gradient_checkpointing == checkpointing
     frozen0, trained0 = _frozen_and_trained(b)
     if backend != "instruct-pix2pix":
         assert all(n.startswith("trainable.") for n in trained0)  # the ControlNet alone

@@ -82,8 +82,9 @@ def test_agent_draws_untiled_views_deterministically(trained: Path, pairs_root: 
 
 
 @pytest.mark.slow
-def test_susie_target_trains_on_the_susie_store(pairs_root: Path, tmp_path: Path) -> None:
-    assert train(pairs_root, tmp_path / "susie", "trainer.max_steps=2", "diffusion.target=susie") == 0
+def test_susie_target_trains_on_the_susie_store_in_bf16_with_accumulation(pairs_root: Path, tmp_path: Path) -> None:
+    assert train(pairs_root, tmp_path / "susie", "trainer.max_steps=2", "diffusion.target=susie",
+                 "trainer.precision=bf16-mixed", "trainer.accumulate_grad_batches=2") == 0
     meta = json.loads((tmp_path / "susie" / "checkpoints" / "last" / "genima_diffusion.json").read_text())
     assert meta["target"] == "susie" and meta["data"].endswith("susie")
 

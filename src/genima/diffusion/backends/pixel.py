@@ -56,15 +56,12 @@ class PixelTargetPipeline(DiffusionPipeline):
         self.scheduler.set_timesteps(num_inference_steps, device=cond.device)
         sample = randn_tensor(cond.shape, generator=generator, device=cond.device, dtype=dtype)
         sample = sample * self.scheduler.init_noise_sigma
-        for t in self.scheduler.timesteps:
-            sigma = self.scheduler.sigmas[self.scheduler.step_index or self._step_index_of(t)].to(cond.device)
+        for i, t in enumerate(self.scheduler.timesteps):
+            sigma = self.scheduler.sigmas[i].to(cond.device)
             x0 = self.denoise(self.scheduler.scale_model_input(sample, t), t.expand(len(cond)), cond, class_labels)
             eps = (sample - x0) / sigma  # the scheduler's epsilon convention: sample = x0 + sigma * eps
             sample = self.scheduler.step(eps, t, sample, generator=generator).prev_sample
         return (cond + 2 * sample).clamp(-1, 1)
-
-    def _step_index_of(self, t: torch.Tensor) -> int:
-        return int((self.scheduler.timesteps == t).nonzero()[0])
 
 
 class PixelBackend(DiffusionBackend):
