@@ -55,9 +55,10 @@ def test_reset_is_deterministic_per_seed(envs, name):
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_expert_succeeds(envs, name):
     env = envs(name)
-    results = [run_expert_episode(env, seed) for seed in (0, 1)]
-    assert any(ep is not None for ep, _ in results), [reason for _, reason in results]
-    ep = next(ep for ep, _ in results if ep is not None)
+    ep, reason = run_expert_episode(env, 0)
+    if ep is None:  # experts are >= 95 %, not 100 %: one retry on the next seed
+        ep, reason2 = run_expert_episode(env, 1)
+        assert ep is not None, [reason, reason2]
     assert ep.success and ep.actions.shape == (ep.num_steps, 8)
     # position control tracks the plan: small lag while moving, the last target reached at the end
     lag = np.abs(ep.joint_positions[1:] - ep.actions[:-1, :7]).max(axis=1)
