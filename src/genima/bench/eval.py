@@ -3,7 +3,8 @@
 For each agent (the scripted expert; the tiny Genima agent from trained checkpoints) the same evaluation
 episodes run once per worker count through ``genima eval`` itself (fresh output folders), so the numbers
 include worker start-up, model loading and video-free episode execution exactly as a user's run does.
-Reported: episodes/min, the speed-up over the first worker count (the baseline, 1 worker), and where the
+Reported: episodes/min (wall clock, and without start-up: from the busiest worker's summed episode
+durations), the speed-up over the first worker count (the baseline, 1 worker), and where the
 time of an episode goes (physics ``sim``, camera rendering ``obs_render``, target-sphere ``render``,
 ``diffusion``, ``controller``, expert planning), summed over all episodes.
 
@@ -56,7 +57,15 @@ def measure(cfg: BenchConfig, agent: str, workers: int) -> dict[str, Any]:
         for k, v in (t.get("time_s") or {}).items():
             parts[k] = parts.get(k, 0.0) + float(v)
     steps = sum(float(t.get("mean_steps", 0.0)) * int(t["episodes"]) for t in info["tasks"].values())
+    # Busy time of the busiest worker (sum of its episodes' durations): throughput without start-up
+    # (process spawn, imports, env and model loading), which dominates short benchmark runs.
+    busy: dict[int, float] = {}
+    for f in (out_dir / "episodes").rglob("*.json"):
+        rec = read_json(f)
+        busy[int(rec.get("pid", 0))] = busy.get(int(rec.get("pid", 0)), 0.0) + float(rec["time_s"].get("total", 0))
+    span = max(busy.values()) if busy else wall
     return {"agent": agent, "workers": workers, "episodes": n, "wall_s": wall, "episodes_per_min": 60 * n / wall,
+            "busy_s": span, "steady_episodes_per_min": 60 * n / span, "startup_s": wall - span,
             "steps": steps, "success_rate": info["mean_success_rate"], "errors": info["errors"],
             "time_s": parts}
 
@@ -72,15 +81,19 @@ def run(cfg: BenchConfig) -> int:
                 skipped[agent] = str(exc)
                 log.warning("bench eval: %s skipped: %s", agent, exc)
                 break
-    base = {r["agent"]: r["episodes_per_min"] for r in results if r["workers"] == cfg.eval_workers[0]}
+    base = {r["agent"]: r for r in results if r["workers"] == cfg.eval_workers[0]}
     rows = []
     for r in results:
-        r["speedup"] = r["episodes_per_min"] / base[r["agent"]] if r["agent"] in base else None
+        b = base.get(r["agent"])
+        r["speedup"] = r["episodes_per_min"] / b["episodes_per_min"] if b else None
+        r["steady_speedup"] = r["steady_episodes_per_min"] / b["steady_episodes_per_min"] if b else None
         total = sum(r["time_s"].get(p, 0.0) for p in PARTS) or 1.0
         split = {p: r["time_s"].get(p, 0.0) / total for p in PARTS if r["time_s"].get(p)}
         r["split"] = split
         rows.append((r["agent"], str(r["workers"]), str(r["episodes"]), f"{r['wall_s']:.1f}",
                      f"{r['episodes_per_min']:.2f}", f"{r['speedup']:.2f}x" if r["speedup"] else "-",
+                     f"{r['steady_episodes_per_min']:.2f}",
+                     f"{r['steady_speedup']:.2f}x" if r["steady_speedup"] else "-",
                      f"{r['success_rate']:.0%}",
                      ", ".join(f"{p} {100 * f:.0f}%" for p, f in sorted(split.items(), key=lambda kv: -kv[1]))))
     path = save_results(cfg.out_dir, "eval", {"config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__
@@ -88,7 +101,8 @@ def run(cfg: BenchConfig) -> int:
                                               "results": results, "skipped": skipped})
     print_table(f"eval benchmark ({', '.join(cfg.eval_tasks)}, {cfg.eval_episodes} episodes per task, "
                 f"{cfg.eval_image_size}px) -> {path}", rows,
-                ("agent", "workers", "episodes", "wall s", "episodes/min", "vs 1 worker", "success",
+                ("agent", "workers", "episodes", "wall s", "episodes/min", "vs 1 worker",
+                 "episodes/min w/o start-up", "vs 1 worker", "success",
                  "time split (per-episode seconds summed)"))
     for agent, why in skipped.items():
         print(f"skipped {agent}: {why}")
