@@ -17,6 +17,7 @@ class BenchConfig:
     store_steps: int = value(50, ge=1)
     store_image_size: int = value(256, ge=16)
     store_reads: int = value(300, ge=1)
+    store_compression_levels: list[int] = value([9, 15], help="Zstd levels of our store to compare")
     # controller (genima bench controller): ACT latency at batch 1 and loader vs training-step throughput
     controller_iters: int = value(20, ge=1, help="timed ACT predictions per variant (after warm-up)")
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)

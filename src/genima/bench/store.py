@@ -27,7 +27,7 @@ def synthetic_frames(steps: int, size: int, seed: int) -> np.ndarray:
     """Render-like frames: flat shaded regions, gradients, moving boxes, mild sensor noise."""
     rng = np.random.default_rng(seed)
     V = len(VIEW_ORDER)
-    yy, xx = np.mgrid[0:size, 0:size]
+    yy = np.mgrid[0:size, 0:size][0]
     base = np.zeros((V, size, size, 3), np.float32)
     for v in range(V):
         base[v] = rng.uniform(60, 200, 3) * (0.6 + 0.4 * (yy / size))[..., None]
@@ -74,27 +74,12 @@ def run(cfg: BenchConfig) -> int:
     items = [(int(rng.integers(len(episodes))), 0, int(rng.integers(len(VIEW_ORDER)))) for _ in range(cfg.store_reads)]
     items = [(e, int(rng.integers(episodes[e].num_steps)), v) for e, _, v in items]
 
-    with tempfile.TemporaryDirectory(dir=cfg.out_dir if Path(cfg.out_dir).exists() else None) as tmp:
-        tmp = Path(tmp)
-        # --- ours
-        cams = [Camera(v, size, size, intrinsics_from_fovy(45, size, size), np.eye(4)).to_dict() for v in VIEW_ORDER]
-        t0 = time.perf_counter()
-        store = EpisodeStore.create(tmp / "store", DatasetInfo(kind="demos", fps=20, image_size=size, cameras=cams))
-        for i, ep in enumerate(progress(episodes, desc="write store")):
-            store.write_episode(EpisodeKey("bench", i), ep)
-        ours_write = time.perf_counter() - t0
-        ours_bytes = store.size_bytes()
-        readers = {}
-        t0 = time.perf_counter()
-        for e, t, v in items:
-            if e not in readers:
-                readers[e] = store.open(EpisodeKey("bench", e))
-            img = readers[e]["rgb"][t, v]
-        ours_read = time.perf_counter() - t0
-        assert np.array_equal(img, episodes[items[-1][0]].rgb[items[-1][1], items[-1][2]])
-        for r in readers.values():
-            r.close()
-        # --- baseline: one np.savez_compressed per episode
+    cams = [Camera(v, size, size, intrinsics_from_fovy(45, size, size), np.eye(4)).to_dict() for v in VIEW_ORDER]
+    res: dict = {"source": source, "episodes": len(episodes), "steps": total_steps, "views": len(VIEW_ORDER),
+                 "image_size": size, "reads": len(items)}
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        # --- baseline: one np.savez_compressed per episode, read whole per access (npz cannot seek)
         t0 = time.perf_counter()
         paths = []
         for i, ep in enumerate(progress(episodes, desc="write npz")):
@@ -103,36 +88,46 @@ def run(cfg: BenchConfig) -> int:
             np.savez_compressed(p, **ep.arrays())
             paths.append(p)
         base_write = time.perf_counter() - t0
-        base_bytes = sum(p.stat().st_size for p in paths)
         t0 = time.perf_counter()
         for e, t, v in items:
             with np.load(paths[e]) as z:
                 img = z["rgb"][t, v]
-        base_read = time.perf_counter() - t0
-
-    res = {
-        "source": source, "episodes": len(episodes), "steps": total_steps, "views": len(VIEW_ORDER),
-        "image_size": size, "reads": len(items),
-        "ours": {"bytes_per_step": ours_bytes / total_steps, "write_steps_per_s": total_steps / ours_write,
-                 "reads_per_s": len(items) / ours_read},
-        "npz_baseline": {"bytes_per_step": base_bytes / total_steps, "write_steps_per_s": total_steps / base_write,
-                         "reads_per_s": len(items) / base_read},
-    }
-    res["ratios"] = {
-        "size_vs_baseline": res["ours"]["bytes_per_step"] / res["npz_baseline"]["bytes_per_step"],
-        "write_speed_vs_baseline": res["ours"]["write_steps_per_s"] / res["npz_baseline"]["write_steps_per_s"],
-        "read_speed_vs_baseline": res["ours"]["reads_per_s"] / res["npz_baseline"]["reads_per_s"],
-    }
+        base = {"bytes_per_step": sum(p.stat().st_size for p in paths) / total_steps,
+                "write_steps_per_s": total_steps / base_write, "reads_per_s": len(items) / (time.perf_counter() - t0)}
+        res["npz_baseline"] = base
+        # --- ours, per compression level
+        for level in cfg.store_compression_levels:
+            info = DatasetInfo(kind="demos", fps=20, image_size=size, cameras=cams, compression_level=level)
+            t0 = time.perf_counter()
+            store = EpisodeStore.create(tmp / f"store{level}", info)
+            for i, ep in enumerate(progress(episodes, desc=f"write store (zstd {level})")):
+                store.write_episode(EpisodeKey("bench", i), ep)
+            write_s = time.perf_counter() - t0
+            readers = {}
+            t0 = time.perf_counter()
+            for e, t, v in items:
+                if e not in readers:
+                    readers[e] = store.open(EpisodeKey("bench", e))
+                img = readers[e]["rgb"][t, v]
+            read_s = time.perf_counter() - t0
+            assert np.array_equal(img, episodes[items[-1][0]].rgb[items[-1][1], items[-1][2]])
+            for r in readers.values():
+                r.close()
+            ours = {"bytes_per_step": store.size_bytes() / total_steps, "write_steps_per_s": total_steps / write_s,
+                    "reads_per_s": len(items) / read_s}
+            ours["ratios_vs_baseline"] = {k: ours[k] / base[k] for k in ("bytes_per_step", "write_steps_per_s",
+                                                                          "reads_per_s")}
+            res[f"ours_zstd{level}"] = ours
     path = save_results(cfg.out_dir, "store", res)
-    o, b, r = res["ours"], res["npz_baseline"], res["ratios"]
-    print_table(f"store benchmark ({source}, {len(episodes)} episodes x {total_steps // len(episodes)} steps, "
-                f"{len(VIEW_ORDER)} views at {size}px)",
-                [("KiB per step", f"{o['bytes_per_step'] / 1024:.1f}", f"{b['bytes_per_step'] / 1024:.1f}",
-                  f"{r['size_vs_baseline']:.2f}x"),
-                 ("write steps/s", f"{o['write_steps_per_s']:.1f}", f"{b['write_steps_per_s']:.1f}",
-                  f"{r['write_speed_vs_baseline']:.2f}x"),
-                 ("random (ep, step, view) reads/s", f"{o['reads_per_s']:.0f}", f"{b['reads_per_s']:.1f}",
-                  f"{r['read_speed_vs_baseline']:.1f}x")],
-                ("metric", "genima store (HDF5+Zstd)", "npz per episode", "ratio"))
+    rows = [("npz per episode (baseline)", f"{base['bytes_per_step'] / 1024:.1f}", f"{base['write_steps_per_s']:.0f}",
+             f"{base['reads_per_s']:.1f}")]
+    for level in cfg.store_compression_levels:
+        o, r = res[f"ours_zstd{level}"], res[f"ours_zstd{level}"]["ratios_vs_baseline"]
+        rows.append((f"genima store, zstd {level}", f"{o['bytes_per_step'] / 1024:.1f} ({r['bytes_per_step']:.2f}x)",
+                     f"{o['write_steps_per_s']:.0f} ({r['write_steps_per_s']:.2f}x)",
+                     f"{o['reads_per_s']:.0f} ({r['reads_per_s']:.0f}x)"))
+    print_table(f"store benchmark ({source}, {len(episodes)} episodes, {total_steps} steps, "
+                f"{len(VIEW_ORDER)} views at {size}px)", rows,
+                ("format", "KiB per step", "write steps/s", "random (episode, step, view) reads/s"))
     print(f"\nresults: {path}")
     return 0

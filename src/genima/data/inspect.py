@@ -91,7 +91,7 @@ def validate_command(path: str) -> int:
 def dataset_summary(root: str | Path) -> dict:
     store = EpisodeStore(root)
     tasks: dict[str, dict] = {}
-    for key in store.keys():
+    for key in store:
         with store.open(key) as r:
             t = tasks.setdefault(key.task, {"episodes": 0, "steps": 0, "successes": 0})
             t["episodes"] += 1

@@ -29,7 +29,7 @@ EPISODES_DIR = "episodes"
 _TASK_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 
-def _compression(clevel: int = 9) -> dict[str, Any]:
+def _compression(clevel: int) -> dict[str, Any]:
     return {**hdf5plugin.Zstd(clevel=clevel), "fletcher32": True}
 
 
@@ -43,42 +43,60 @@ def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
 class EpisodeWriter:
     """Streams the steps of one episode into a temporary file; :meth:`commit` renames it into place.
 
-    Use as a context manager: an exception inside the block discards the temporary file, and the
-    dataset keeps only complete episodes.
+    Steps are buffered and written in blocks of :attr:`BLOCK` (one resize and one write per array per block;
+    chunks stay one step, or one (step, view) image, each). Use as a context manager: an exception inside
+    the block discards the temporary file, and the dataset keeps only complete episodes.
     """
+
+    BLOCK = 16
 
     def __init__(self, store: EpisodeStore, key: EpisodeKey, meta: dict[str, Any],
                  static: dict[str, np.ndarray] | None = None):
         self.store, self.key, self.meta = store, key, dict(meta)
+        self._clevel = store.info.compression_level
         self._ctx = atomic_path(store.path(key))
         self._tmp = self._ctx.__enter__()
         self._file = h5py.File(self._tmp, "w")
         self._num_steps = 0
+        self._datasets: dict[str, h5py.Dataset] = {}
+        self._shapes: dict[str, tuple[int, ...]] = {}
+        self._buffer: dict[str, list[np.ndarray]] = {}
         for name, arr in (static or {}).items():
-            arr = np.asarray(arr)
-            self._file.create_dataset(name, data=arr, **_compression())
-            self._file[name].attrs["per_step"] = False
+            ds = self._file.create_dataset(name, data=np.asarray(arr), **_compression(self._clevel))
+            ds.attrs["per_step"] = False
 
     def append(self, **step: Any) -> None:
         """Add one step: each keyword is one array of this step (all steps must give the same names)."""
-        if self._num_steps == 0:
-            for name, value in step.items():
-                arr = np.asarray(value)
+        arrays = {name: np.asarray(value) for name, value in step.items()}
+        if not self._shapes:
+            for name, arr in arrays.items():
                 ds = self._file.create_dataset(name, shape=(0, *arr.shape), maxshape=(None, *arr.shape),
-                                               dtype=arr.dtype, chunks=_chunks(name, arr.shape), **_compression())
+                                               dtype=arr.dtype, chunks=_chunks(name, arr.shape),
+                                               **_compression(self._clevel))
                 ds.attrs["per_step"] = True
-        per_step = [n for n in self._file if self._file[n].attrs["per_step"]]
-        if sorted(step) != sorted(per_step):
-            raise SchemaError(f"episode {self.key}: step arrays {sorted(step)} differ from the first step's "
-                              f"{sorted(per_step)}")
-        for name, value in step.items():
-            ds = self._file[name]
-            arr = np.asarray(value)
-            if arr.shape != ds.shape[1:]:
-                raise SchemaError(f"episode {self.key}, array '{name}': step shape {arr.shape} != {ds.shape[1:]}")
-            ds.resize(self._num_steps + 1, axis=0)
-            ds[self._num_steps] = arr
+                self._datasets[name], self._shapes[name], self._buffer[name] = ds, arr.shape, []
+        if arrays.keys() != self._shapes.keys():
+            raise SchemaError(f"episode {self.key}: step arrays {sorted(arrays)} differ from the first step's "
+                              f"{sorted(self._shapes)}")
+        for name, arr in arrays.items():
+            if arr.shape != self._shapes[name]:
+                raise SchemaError(f"episode {self.key}, array '{name}': step shape {arr.shape} != "
+                                  f"{self._shapes[name]}")
+        for name, arr in arrays.items():
+            self._buffer[name].append(arr)
         self._num_steps += 1
+        if self._num_steps % self.BLOCK == 0:
+            self._flush()
+
+    def _flush(self) -> None:
+        for name, rows in self._buffer.items():
+            if not rows:
+                continue
+            ds = self._datasets[name]
+            start = ds.shape[0]
+            ds.resize(start + len(rows), axis=0)
+            ds[start:] = np.stack(rows)
+            rows.clear()
 
     def extend(self, **arrays: Any) -> None:
         """Add many steps at once (arrays with a leading step axis)."""
@@ -92,6 +110,7 @@ class EpisodeWriter:
         if self._num_steps == 0:
             self.abort()
             raise SchemaError(f"episode {self.key}: no steps written")
+        self._flush()
         self._file.attrs["meta"] = json.dumps(self.meta)
         self._file.attrs["num_steps"] = self._num_steps
         self._file.attrs["complete"] = True

@@ -1,10 +1,27 @@
-"""Shared training machinery for the diffusion and controller stages (Lightning)."""
+"""Shared training machinery for the diffusion and controller stages (Lightning).
 
-from genima.training.callbacks import NonFiniteLossError, guard_loss
-from genima.training.checkpointing import last_checkpoint, list_checkpoints, resolve_checkpoint
-from genima.training.config import TrackingConfig, TrainerConfig
-from genima.training.fit import FitResult, fit
-from genima.training.sampling import StepSampler
+Names are imported lazily so that importing a config (``genima.training.config``) does not import Lightning:
+every ``genima`` command loads all configs at start-up.
+"""
 
-__all__ = ["FitResult", "NonFiniteLossError", "StepSampler", "TrackingConfig", "TrainerConfig", "fit",
-           "guard_loss", "last_checkpoint", "list_checkpoints", "resolve_checkpoint"]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "NonFiniteLossError": "genima.training.callbacks", "guard_loss": "genima.training.callbacks",
+    "last_checkpoint": "genima.training.checkpointing", "list_checkpoints": "genima.training.checkpointing",
+    "resolve_checkpoint": "genima.training.checkpointing",
+    "TrackingConfig": "genima.training.config", "TrainerConfig": "genima.training.config",
+    "FitResult": "genima.training.fit", "fit": "genima.training.fit",
+    "StepSampler": "genima.training.sampling",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'genima.training' has no attribute {name!r}")
