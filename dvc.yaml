@@ -1,10 +1,12 @@
 # The Genima pipeline (tiny CPU profile by default). Every stage is the same `genima` command a user runs by
 # hand, reading its section of params.yaml. Outputs are `persist: true` so that an interrupted stage resumes
-# on the next `dvc repro` (each command skips finished episodes / resumes from its last checkpoint, and starts
-# fresh when its config changed). See README "Reproducible pipeline".
+# on the next `dvc repro`: each command skips finished episodes / resumes from its last checkpoint. When a
+# parameter changed (e.g. `dvc exp run -S render.K=10`), `--on-stale replace` lets the data stages redo outputs
+# made with other settings instead of refusing them; training starts fresh by itself in that case.
+# See README "Reproducible pipeline".
 stages:
   collect_train:
-    cmd: genima collect --config params.yaml
+    cmd: genima collect --on-stale replace --config params.yaml
     deps:
       - src/genima/sim
     params:
@@ -14,7 +16,7 @@ stages:
           persist: true
 
   collect_val:
-    cmd: genima collect --config params.yaml --section collect_val
+    cmd: genima collect --on-stale replace --config params.yaml --section collect_val
     deps:
       - src/genima/sim
     params:
@@ -26,7 +28,7 @@ stages:
           persist: true
 
   render:
-    cmd: genima render --config params.yaml
+    cmd: genima render --on-stale replace --config params.yaml
     deps:
       - outputs/demos/train
       - src/genima/targets
@@ -37,7 +39,7 @@ stages:
           persist: true
 
   render_val:
-    cmd: genima render --config params.yaml --section render_val
+    cmd: genima render --on-stale replace --config params.yaml --section render_val
     deps:
       - outputs/demos/val
       - src/genima/targets
@@ -101,7 +103,7 @@ stages:
       - outputs/eval_targets
 
   eval_expert:
-    cmd: genima eval --config params.yaml agent=expert out_dir=outputs/eval/expert
+    cmd: genima eval --on-stale replace --config params.yaml agent=expert out_dir=outputs/eval/expert
     deps:
       - src/genima/sim
       - src/genima/evaluate
@@ -112,7 +114,7 @@ stages:
           persist: true
 
   eval_oracle:
-    cmd: genima eval --config params.yaml agent=oracle out_dir=outputs/eval/oracle
+    cmd: genima eval --on-stale replace --config params.yaml agent=oracle out_dir=outputs/eval/oracle
     deps:
       - outputs/checkpoints/controller
       - src/genima/evaluate
@@ -124,7 +126,7 @@ stages:
           persist: true
 
   eval_genima:
-    cmd: genima eval --config params.yaml agent=genima out_dir=outputs/eval/genima
+    cmd: genima eval --on-stale replace --config params.yaml agent=genima out_dir=outputs/eval/genima
     deps:
       - outputs/checkpoints/diffusion
       - outputs/checkpoints/controller
@@ -138,7 +140,7 @@ stages:
 
   eval_act_baseline:
     cmd: >-
-      genima eval --config params.yaml agent=act controller_checkpoint=outputs/checkpoints/act_baseline
+      genima eval --on-stale replace --config params.yaml agent=act controller_checkpoint=outputs/checkpoints/act_baseline
       out_dir=outputs/eval/act_baseline
     deps:
       - outputs/checkpoints/act_baseline

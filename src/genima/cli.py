@@ -81,6 +81,9 @@ def _leaf_parser(cmd: Command) -> argparse.ArgumentParser:
     )
     p.add_argument("--config", action="append", default=[], metavar="FILE",
                    help="profile YAML (e.g. configs/paper.yaml, params.yaml); may repeat, merged in order")
+    p.add_argument("--on-stale", choices=("error", "replace"), default=None,
+                   help="outputs left by a run with other settings: refuse (default) or delete and redo "
+                        "(what dvc.yaml uses); also GENIMA_ON_STALE")
     p.add_argument("--section", default=cmd.section, metavar="NAME",
                    help=f"read another section of the same kind (default: {cmd.section}), e.g. collect_val")
     p.add_argument("overrides", nargs="*", metavar="key=value")
@@ -145,6 +148,10 @@ def dispatch(argv: list[str]) -> int:
         print(f"genima: unknown command '{argv[0]}'\n\n{_top_help()}", file=sys.stderr)
         return 2
     ns = _leaf_parser(cmd).parse_args(rest)
+    if getattr(ns, "on_stale", None):
+        from genima.fileio import ON_STALE_ENV
+
+        os.environ[ON_STALE_ENV] = ns.on_stale
     handler = _load(cmd.target)
     if cmd.section is None:
         return int(handler(ns.path) or 0)

@@ -132,3 +132,10 @@ def test_good_dataset_validates_and_info_prints(tmp_path: Path, capsys: pytest.C
 def test_missing_dataset_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["data", "info", str(tmp_path / "nope")]) == 1
     assert "not a genima dataset" in capsys.readouterr().err
+
+
+def test_on_stale_replace_recreates_an_incompatible_dataset(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    make_demos(tmp_path, episodes=1)
+    monkeypatch.setenv("GENIMA_ON_STALE", "replace")
+    store = EpisodeStore.create(tmp_path, DatasetInfo(kind="demos", fps=20, image_size=64))
+    assert store.info.image_size == 64 and store.keys() == []

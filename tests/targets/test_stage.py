@@ -107,6 +107,18 @@ def test_resume_skips_finished_episodes(tmp_path):
         run(render_cfg(demos.root, tmp_path / "out", variants="[diffusion]", K=K + 1))
 
 
+def test_on_stale_replace_rerenders_with_the_new_settings(tmp_path, monkeypatch):
+    """What `dvc exp run -S render.K=...` needs: persisted outputs of other settings are redone, not refused."""
+    demos = write_synthetic_demos(tmp_path / "demos", episodes=1, num_steps=5, image_size=32)
+    out = tmp_path / "out"
+    run(render_cfg(demos.root, out, variants="[diffusion]"))
+    monkeypatch.setenv("GENIMA_ON_STALE", "replace")
+    run(render_cfg(demos.root, out, variants="[diffusion]", K=K + 1))
+    assert EpisodeStore(out / "diffusion").info.extra["K"] == K + 1
+    with EpisodeStore(out / "diffusion").open(EpisodeKey("reach_target", 0)) as r:
+        assert r.meta["K"] == K + 1
+
+
 def test_corrupt_or_missing_episode_is_named_and_nothing_is_written(tmp_path, capsys):
     demos = write_synthetic_demos(tmp_path / "demos", episodes=2, num_steps=4, image_size=32)
     bad = demos.path(EpisodeKey("reach_target", 1))

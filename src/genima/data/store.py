@@ -22,7 +22,7 @@ import numpy as np
 
 from genima.constants import check_view_order
 from genima.data.schema import DatasetInfo, Episode, EpisodeKey, SchemaError
-from genima.fileio import atomic_path, read_json, write_json
+from genima.fileio import atomic_path, read_json, replace_stale, write_json
 
 DATASET_FILE = "dataset.json"
 EPISODES_DIR = "episodes"
@@ -195,8 +195,10 @@ class EpisodeStore:
             mine, theirs = info.to_dict(), store.info.to_dict()
             for k in ("kind", "fps", "view_order", "image_size", "link_names"):
                 if mine[k] != theirs[k]:
-                    raise SchemaError(f"{info_path}: cannot append, '{k}' is {theirs[k]!r} here but {mine[k]!r} "
-                                      "in the new data; use another out_dir")
+                    reason = f"cannot append, '{k}' is {theirs[k]!r} here but {mine[k]!r} in the new data"
+                    if replace_stale(root, reason):
+                        return cls.create(root, info)
+                    raise SchemaError(f"{info_path}: {reason}; use another out_dir")
             return store
         (root / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
         write_json(info_path, info.to_dict())

@@ -35,6 +35,7 @@ from genima.constants import LINK_NAMES, NUM_JOINTS, VIEW_ORDER
 from genima.data.schema import DatasetInfo, EpisodeKey, SchemaError
 from genima.data.store import EpisodeStore, remove_leftovers
 from genima.errors import GenimaError
+from genima.fileio import replace_stale
 from genima.log import get_logger, progress
 from genima.seeding import limit_threads, rng
 from genima.targets.backgrounds import BackgroundSource, FramePool
@@ -150,8 +151,10 @@ def open_outputs(cfg: RenderConfig, demos: EpisodeStore) -> dict[str, EpisodeSto
             if old != extra["settings"]:
                 diff = sorted(k for k in set(old or {}) | set(extra["settings"])
                               if (old or {}).get(k) != extra["settings"].get(k))
-                raise RenderError(f"{root}: rendered earlier with other settings (differ: {diff}); "
-                                  "use another out_dir or delete this one")
+                reason = f"rendered earlier with other settings (differ: {diff})"
+                if not replace_stale(root, reason):
+                    raise RenderError(f"{root}: {reason}; use another out_dir or delete this one")
+                store = EpisodeStore.create(root, info)
             remove_leftovers(root)
         else:
             store = EpisodeStore.create(root, info)
