@@ -38,11 +38,11 @@ def test_random_access_reads_one_view(tmp_path: Path) -> None:
 def test_killed_writer_leaves_dataset_valid(tmp_path: Path) -> None:
     store = make_demos(tmp_path, episodes=2)
     ep = make_episode(seed=5)
-    with pytest.raises(RuntimeError, match="simulated kill"):
-        with store.writer(EpisodeKey("open_drawer", 2), ep.meta()) as w:
-            for t in range(3):
-                w.append(rgb=ep.rgb[t], joint_positions=ep.joint_positions[t])
-            raise RuntimeError("simulated kill")
+    with pytest.raises(RuntimeError, match="simulated kill"), store.writer(EpisodeKey("open_drawer", 2),
+                                                                           ep.meta()) as w:
+        for t in range(3):
+            w.append(rgb=ep.rgb[t], joint_positions=ep.joint_positions[t])
+        raise RuntimeError("simulated kill")
     assert store.keys() == [EpisodeKey("open_drawer", 0), EpisodeKey("open_drawer", 1)]
     assert not leftover_temporaries(tmp_path)
     problems, _ = validate_dataset(tmp_path)
@@ -72,7 +72,7 @@ def test_unknown_schema_version_is_refused_with_advice(tmp_path: Path) -> None:
     info = json.loads((tmp_path / "dataset.json").read_text())
     info["schema_version"] = 99
     (tmp_path / "dataset.json").write_text(json.dumps(info))
-    with pytest.raises(SchemaError, match="schema version 99.*re-create"):
+    with pytest.raises(SchemaError, match=r"schema version 99.*re-create"):
         EpisodeStore(tmp_path)
     assert main(["data", "validate", str(tmp_path)]) == 1
 
