@@ -175,7 +175,8 @@ def run(cfg: CollectConfig) -> int:
     start = time.perf_counter()
     info = DatasetInfo(kind="demos", fps=CONTROL_HZ, view_order=list(VIEW_ORDER), image_size=cfg.sim.image_size,
                        cameras=nominal_cameras(cfg.tasks[0], cfg.sim), link_names=list(LINK_NAMES),
-                       extra={"split": cfg.split, "seed": cfg.seed, "perturb": list(cfg.sim.perturb)})
+                       extra={"split": cfg.split, "seed": cfg.seed, "perturb": list(cfg.sim.perturb)},
+                       compression_level=cfg.compression_level)
     store = EpisodeStore.create(out, info)
     store.update_extra(tasks=sorted(set(store.info.extra.get("tasks", [])) | set(cfg.tasks)))
     removed = remove_leftovers(out)

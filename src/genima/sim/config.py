@@ -27,6 +27,7 @@ class CollectConfig:
     seed: int = 0
     workers: int = value(2, ge=1)
     max_attempts_factor: int = value(3, ge=1, help="give up on a task after this many attempts per episode")
+    compression_level: int = value(9, ge=1, le=22, help="Zstd level of the store (15: smaller than .npz, slower)")
     sim: SimConfig = field(default_factory=SimConfig)
 
 
