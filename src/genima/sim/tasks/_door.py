@@ -36,6 +36,9 @@ class HingedDoorTask(HandleTask):
     handle_inset: ClassVar[float] = 0.03
     handle_half_length: ClassVar[float] = 0.06
     handle_standoff: ClassVar[float] = 0.04
+    #: Where the hand grasps the bar, as a fraction of its half length above its centre. The steeply pitched
+    #: hand meets a vertical bar almost along its approach: a long bar grasped in the middle reaches the palm.
+    grasp_offset: ClassVar[float] = 0.0
     approach_local = (-1.0, 0.0, 0.0)  # towards the front face
     finger_local = (0.0, 1.0, 0.0)  # fingers close across the vertical bar
     #: Steeply pitched: a level hand at handle height needs joint 6 past its limit as the door is pulled.
@@ -63,6 +66,8 @@ class HingedDoorTask(HandleTask):
                           pos=panel, rgba=list(self.door_rgba), mass=0.3, **FIXED_OBJECT)
         handle_bar(door, self.name, center=[DOOR_T, -side * (width - self.handle_inset), 0], along="z",
                    half_length=self.handle_half_length, standoff=self.handle_standoff)
+        if self.grasp_offset:
+            spec.site(f"{self.name}_handle").pos[2] += self.grasp_offset * self.handle_half_length
         self.decorate(root, door)
 
     def decorate(self, root, door) -> None:
