@@ -159,3 +159,11 @@ def test_paper_protocol_end_to_end(rgb_controller, tmp_path):
     for name in ("step-000001", "step-000002"):
         rec = json.loads((out / "episodes" / name / "open_drawer" / "0000.json").read_text())
         assert rec["seed"] == 1_000_000 and rec["checkpoint"] == name and (out / rec["video"]).is_file()
+
+
+@pytest.mark.slow
+def test_a_diffusion_agent_folder_is_one_checkpoint(pixel_diffusion, rgb_controller):
+    folder = pixel_diffusion / "checkpoints" / "step-000002"
+    assert checkpoint_sets(folder, rgb_controller, 1)[0].diffusion == str(folder)
+    with pytest.raises(MissingCheckpoint, match="one checkpoint folder"):
+        checkpoint_sets(folder, rgb_controller, 2)

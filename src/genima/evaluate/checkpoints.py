@@ -45,6 +45,12 @@ def newest(path: str | Path, n: int, what: str) -> list[Path]:
         return [p]
     if not p.exists():
         raise MissingCheckpoint(f"{what}: {p} does not exist (train it first, or set the checkpoint path)")
+    if not (p / "checkpoints").is_dir() and any(p.glob("*.json")):
+        # An inference folder (a diffusion agent's artifacts beside its .ckpt), not a training out_dir.
+        if n != 1:
+            raise MissingCheckpoint(f"{what}: {p} is one checkpoint folder but checkpoints={n} were asked for; "
+                                    "give the training out_dir instead")
+        return [p]
     found = list_checkpoints(p)
     if n == 1 and not found:
         last = last_checkpoint(p)
