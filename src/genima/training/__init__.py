@@ -14,7 +14,7 @@ _EXPORTS = {
     "last_checkpoint": "genima.training.checkpointing", "list_checkpoints": "genima.training.checkpointing",
     "resolve_checkpoint": "genima.training.checkpointing",
     "TrackingConfig": "genima.training.config", "TrainerConfig": "genima.training.config",
-    "FitResult": "genima.training.fit", "fit": "genima.training.fit",
+    "FitResult": "genima.training.loop", "fit": "genima.training.loop",
     "StepSampler": "genima.training.sampling",
 }
 
