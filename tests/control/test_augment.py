@@ -40,3 +40,21 @@ def test_disabled_is_identity_and_small_views_work():
     assert augment_views(v, build_augment(AugmentConfig(enabled=False), 16)) is v
     out = augment_views(v, build_augment(AugmentConfig(p=1.0), 16))  # elastic kernel scaled to the view size
     assert out.shape == v.shape
+
+
+def test_separable_elastic_equals_torchvision_elastic():
+    from torchvision.transforms import v2
+
+    from genima.control.augment import SeparableElasticTransform
+
+    img = torch.rand(3, 96, 96)
+    ours, theirs = SeparableElasticTransform(alpha=80.0, sigma=10.0), v2.ElasticTransform(alpha=80.0, sigma=10.0)
+    torch.manual_seed(3)
+    a = ours.make_params([img])["displacement"]
+    torch.manual_seed(3)
+    b = theirs.make_params([img])["displacement"]
+    torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    torch.manual_seed(4)
+    out_a = ours(img)
+    torch.manual_seed(4)
+    torch.testing.assert_close(out_a, theirs(img), rtol=1e-4, atol=1e-4)

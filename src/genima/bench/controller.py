@@ -189,9 +189,9 @@ def run(cfg: BenchConfig) -> int:
     if cfg.controller_threads:
         torch.set_num_threads(cfg.controller_threads)
     threads = torch.get_num_threads()
-    latency = latency_table(cfg)
+    latency = latency_table(cfg) if "latency" in cfg.controller_parts else []
     save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency, "throughput": None})
-    throughput = throughput_table(cfg)
+    throughput = throughput_table(cfg) if "throughput" in cfg.controller_parts else []
     path = save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency,
                                                      "throughput": throughput})
     print_table(f"ACT latency, batch 1, 4 views of 256x256, paper-size model ({threads} torch threads)",
