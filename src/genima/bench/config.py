@@ -24,6 +24,7 @@ class BenchConfig:
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")
     controller_threads: int = value(0, ge=0, help="torch threads of the controller benchmark (0: torch's default)")
+    controller_parts: list[str] = value(["latency", "throughput"], help="parts of the controller benchmark to run")
     # sim (genima bench sim): env steps/s with 4 views rendered, demos/min with 1 vs 2 collect workers
     sim_task: str = value("open_drawer", help="task of the sim benchmark")
     sim_image_sizes: list[int] = value([256, 128], help="view sizes timed (first = the paper's)")
