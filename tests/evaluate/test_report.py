@@ -101,3 +101,13 @@ def test_report_refuses_missing_results(tmp_path):
         report(ReportConfig(results=[str(tmp_path)], out_dir=str(tmp_path / "r")))
     with pytest.raises(ResultsError, match="does not exist"):
         report(ReportConfig(results=[str(tmp_path / "nope")], out_dir=str(tmp_path / "r")))
+
+
+def test_average_of_a_run_missing_tasks_is_marked(tmp_path):
+    make_run(tmp_path, "e", "expert", {"open_drawer": (10, 10), "push_button": (10, 10)})
+    make_run(tmp_path, "o", "oracle", {"open_drawer": (3, 10)})
+    out = tmp_path / "report"
+    assert report(ReportConfig(results=[str(tmp_path)], out_dir=str(out), target_accuracy=[])) == 0
+    md = (out / "report.md").read_text()
+    assert "| **average** | **100.0** | 30.0* |" in md and "mean over the tasks this agent was evaluated on" in md
+    assert "| `push_button` | **100.0** | – |" in md

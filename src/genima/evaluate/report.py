@@ -153,9 +153,13 @@ def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]
         lines.append("| Task | " + " | ".join(r.label for r in cols) + " |")
         lines.append("|---|" + "---:|" * len(cols))
         for i, task in enumerate(table.rows):
-            cells = [f"**{pct(v)}**" if j in table.best[i] else pct(v) for j, v in enumerate(table.cells[i])]
+            star = ["*" if task == "average" and j in table.partial else "" for j in range(len(cols))]
+            cells = [(f"**{pct(v)}**" if j in table.best[i] else pct(v)) + star[j]
+                     for j, v in enumerate(table.cells[i])]
             name = f"**{task}**" if task == "average" else f"`{task}`"
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        if table.partial:
+            lines += ["", "\\* mean over the tasks this agent was evaluated on (not all rows)."]
         lines += ["", "Episodes per task: " + ", ".join(
             f"{r.label} {max((int(v.get('episodes', 0)) for v in r.tasks.values()), default=0)}" for r in cols), ""]
     for title, fig in figures.items():
@@ -197,13 +201,15 @@ def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, A
             run = table.columns[j]
             ci = (run.mean_ci() if task == "average"
                   else run.tasks.get(task, {}).get("ci95") if v is not None else None)
-            cells.append({"value": pct(v), "best": j in table.best[i],
+            cells.append({"value": pct(v) + ("*" if task == "average" and j in table.partial else ""),
+                          "best": j in table.best[i],
                           "ci": f"{100 * ci[0]:.0f}–{100 * ci[1]:.0f}" if ci else ""})
         rows.append({"task": task, "cells": cells, "average": task == "average"})
     keys = sorted({k for t in timings for k in t if k != "label"})
     return env.get_template("report.html.j2").render(
         columns=table.columns, rows=rows, figures=figures, timings=timings, timing_keys=keys, media=media,
-        runs=runs, accuracy=accuracy or [], fmt=_fmt, title=title, header=" · ".join(header_lines()),
+        runs=runs, accuracy=accuracy or [], fmt=_fmt, partial=bool(table.partial), title=title,
+        header=" · ".join(header_lines()),
         escape=html.escape)
 
 

@@ -98,6 +98,7 @@ class Table:
     rows: list[str]
     cells: list[list[float | None]]  # rows x columns, fractions
     best: list[set[int]]
+    partial: set[int] = field(default_factory=set)  # columns whose average covers only some of the rows' tasks
 
     @classmethod
     def build(cls, runs: list[Run]) -> Table:
@@ -110,7 +111,8 @@ class Table:
             top = max(vals) if vals else None
             best.append({i for i, v in enumerate(row) if v is not None and top is not None and abs(v - top) < 1e-12
                          and len(runs) > 1})
-        return cls(columns=runs, rows=[*rows, "average"], cells=cells, best=best)
+        partial = {j for j, r in enumerate(runs) if any(r.rate(t) is None for t in rows)}
+        return cls(columns=runs, rows=[*rows, "average"], cells=cells, best=best, partial=partial)
 
 
 def perturbation_groups(runs: list[Run]) -> dict[str, dict[str, Run]]:
