@@ -37,6 +37,8 @@ class TrainerConfig:
     keep_last_checkpoints: int = value(3, ge=1)
     log_every_n_steps: int = value(10, ge=1)
     seed: int = 0
+    cpu_threads: int = value(0, ge=0, help="torch threads in the training process (0: torch's default); 1 helps "
+                                             "on a small CPU shared with other jobs")
     max_nonfinite_in_a_row: int = value(20, ge=1, help="stop after this many non-finite losses in a row")
     resume: bool = True  # continue from the last complete checkpoint in out_dir when there is one
     tracking: TrackingConfig = field(default_factory=TrackingConfig)

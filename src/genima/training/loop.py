@@ -162,6 +162,8 @@ def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
+    if cfg.cpu_threads:
+        torch.set_num_threads(cfg.cpu_threads)
     resume = _resume_checkpoint(out_dir, run_config, stage) if cfg.resume else None
     write_text(out_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(run_config)))
     module.max_nonfinite_in_a_row = cfg.max_nonfinite_in_a_row
