@@ -93,19 +93,24 @@ def run(cfg: BenchConfig) -> int:
 
     reps = cfg.diffusion_repeats
     s0 = cfg.diffusion_steps[0]
+    results: dict[str, float] = {}
+
+    def measure(name: str, fn) -> None:
+        results[name] = best_of(sync(fn), reps)
+        log.info(f"bench diffusion: {name}: {results[name]:.3f} s")
+
     with torch.inference_mode():
         backend.sample(views[0], prompt, 1, torch.Generator(device).manual_seed(0))  # warm-up
-        results: dict[str, float] = {}
         for steps in cfg.diffusion_steps:
-            results[f"tiled_{size}_steps{steps}"] = best_of(sync(tiled_call(steps)), reps)
-        results[f"four_{view}_steps{s0}"] = best_of(sync(four_calls(s0)), reps)
+            measure(f"tiled_{size}_steps{steps}", tiled_call(steps))
+        measure(f"four_{view}_steps{s0}", four_calls(s0))
         _tiny_vae(backend, device, dtype)
-        results[f"tiled_{size}_steps{s0}_tiny_vae"] = best_of(sync(tiled_call(s0)), reps)
-        results[f"four_{view}_steps{s0}_tiny_vae"] = best_of(sync(four_calls(s0)), reps)
+        measure(f"tiled_{size}_steps{s0}_tiny_vae", tiled_call(s0))
+        measure(f"four_{view}_steps{s0}_tiny_vae", four_calls(s0))
         if cfg.diffusion_compile:
             backend.compile()
             backend.sample(tiled, prompt, s0, torch.Generator(device).manual_seed(0))  # compile
-            results[f"tiled_{size}_steps{s0}_tiny_vae_compiled"] = best_of(sync(tiled_call(s0)), reps)
+            measure(f"tiled_{size}_steps{s0}_tiny_vae_compiled", tiled_call(s0))
 
     base = results[f"tiled_{size}_steps{s0}"]
     rows = [(name, f"{t:.3f}", f"{t / base:.2f}", f"{1 / t:.2f}") for name, t in results.items()]
