@@ -21,7 +21,7 @@ def _cfg(out, **kw):
 
 
 @pytest.mark.slow
-def test_expert_episode_video_eval_info_and_resume(tmp_path):
+def test_expert_episode_video_eval_info_and_resume(tmp_path, monkeypatch):
     out = tmp_path / "eval"
     assert evaluate(_cfg(out)) == 0
     rec = json.loads((out / "episodes" / "open_drawer" / "0000.json").read_text())
@@ -47,6 +47,12 @@ def test_expert_episode_video_eval_info_and_resume(tmp_path):
     # Results of another setting never mix with these.
     with pytest.raises(RunMismatch, match="execution_horizon"):
         evaluate(_cfg(out, execution_horizon=5))
+    # ... unless a pipeline asks for stale results to be replaced (`--on-stale replace`).
+    monkeypatch.setenv("GENIMA_ON_STALE", "replace")
+    assert evaluate(_cfg(out, execution_horizon=5, videos=0)) == 0
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["episodes_run_last"] == 1 and info["tasks"]["open_drawer"]["episodes"] == 1
+    assert json.loads((out / "run.json").read_text())["execution_horizon"] == 5
 
 
 def test_missing_checkpoint_is_refused_before_any_episode(tmp_path):

@@ -29,7 +29,7 @@ from genima.evaluate.config import EvalConfig
 from genima.evaluate.metrics import aggregate, average_runs
 from genima.evaluate.pool import EpisodeJob, run_jobs
 from genima.evaluate.seeds import check_disjoint, episode_seed
-from genima.fileio import read_json, write_json
+from genima.fileio import read_json, replace_stale, write_json
 from genima.log import get_logger
 
 log = get_logger("genima.eval")
@@ -131,8 +131,11 @@ def _check_run(out_dir: Path, identity: dict[str, Any]) -> None:
         old = read_json(path)
         for key in identity:
             if old.get(key) != identity[key]:
-                raise RunMismatch(f"{out_dir} holds results of another evaluation ({key} was {old.get(key)!r}, "
-                                  f"now {identity[key]!r}); use another out_dir or delete it")
+                reason = f"holds results of another evaluation ({key} was {old.get(key)!r}, now {identity[key]!r})"
+                if replace_stale(out_dir, reason):  # --on-stale replace (pipelines): start this run afresh
+                    out_dir.mkdir(parents=True)
+                    break
+                raise RunMismatch(f"{out_dir} {reason}; use another out_dir or delete it")
     write_json(path, identity)
 
 
