@@ -55,10 +55,14 @@ def test_files_merge_in_order_then_overrides(tmp_path: Path) -> None:
     assert (cfg.K, cfg.view_size, cfg.seed) == (30, 32, 4)
 
 
-def test_paper_profile_loads() -> None:
+def test_profiles_load() -> None:
     root = Path(__file__).resolve().parents[1] / "configs"
-    for section in ("collect", "render", "train_diffusion", "train_controller", "eval"):
-        load_config(section, [root / "paper.yaml"])
+    for profile in ("tiny.yaml", "paper.yaml"):
+        for section in ("collect", "collect_val", "render", "render_val", "train_diffusion", "train_controller",
+                        "eval", "eval_targets", "report"):
+            load_config(section, [root / profile])
+    assert load_config("render", [root / "paper.yaml"]).view_size == 256
+    assert load_config("render", [root / "tiny.yaml"]).view_size == 64
 
 
 def test_saved_config_reloads_identically(tmp_path: Path) -> None:
