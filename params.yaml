@@ -5,7 +5,7 @@
 profile: tiny
 
 collect:
-  tasks: [open_drawer, push_button, open_box]
+  tasks: [open_drawer, push_button, pick_up_cup]
   episodes_per_task: 20
   seed: 0
   workers: 2
