@@ -82,6 +82,7 @@ eval_targets:
   data: outputs/targets_val
   checkpoint: outputs/checkpoints/diffusion
   out_dir: outputs/eval_targets
+  episodes: all  # targets_val is a separately collected held-out set
 
 report:
   results: [outputs/eval]

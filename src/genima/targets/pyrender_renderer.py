@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -153,5 +154,27 @@ class PyrenderSphereRenderer(SphereRenderer):
 
     def close(self) -> None:
         if self._offscreen_renderer is not None:
+            _keep_egl_display(self._offscreen_renderer)
             self._offscreen_renderer.delete()
             self._offscreen_renderer = None
+
+
+def _keep_egl_display(renderer: Any) -> None:
+    """Make pyrender destroy only its own EGL context on ``delete()``.
+
+    pyrender's EGL platform calls ``eglTerminate`` on the display, but an EGL display is one per device and
+    process: MuJoCo's offscreen contexts in the same process then fail with ``EGL_NOT_INITIALIZED``.
+    """
+    platform = getattr(renderer, "_platform", None)
+    if platform is None or not hasattr(platform, "_egl_display"):
+        return
+
+    def delete_context() -> None:
+        from OpenGL.EGL import eglDestroyContext
+
+        if platform._egl_display is not None and platform._egl_context is not None:
+            eglDestroyContext(platform._egl_display, platform._egl_context)
+        platform._egl_context = None
+        platform._egl_display = None
+
+    platform.delete_context = delete_context
