@@ -2,7 +2,7 @@
 
 A temporary git repository gets this checkout's ``dvc.yaml``, ``src/`` (the stages depend on it) and a
 ``params.yaml`` shrunk to minutes. ``genima quickstart`` (= ``dvc repro``) must produce the report; changing an
-evaluation parameter must invalidate only the evaluation stages and the report; a second quickstart reuses all.
+evaluation parameter must invalidate only the evaluation stages; a second quickstart reuses all.
 """
 
 from __future__ import annotations
@@ -71,11 +71,12 @@ def test_quickstart_runs_the_pipeline_and_dvc_tracks_params(tmp_path: Path) -> N
     assert {"expert", "oracle", "genima", "act"} <= set(metrics), metrics
     assert _stale_stages(repo) == set()
 
-    # Changing an evaluation parameter reaches only the evaluation stages and the report.
+    # Changing an evaluation parameter reaches only the evaluation stages (the report follows when their
+    # outputs change; nothing upstream is stale).
     params = OmegaConf.load(repo / "params.yaml")
     params.eval.episodes = 2
     OmegaConf.save(params, repo / "params.yaml")
-    assert _stale_stages(repo) == {"eval_expert", "eval_oracle", "eval_genima", "eval_act_baseline", "report"}
+    assert _stale_stages(repo) == {"eval_expert", "eval_oracle", "eval_genima", "eval_act_baseline"}
 
     # A second quickstart with nothing changed reuses every stage.
     params.eval.episodes = 1
