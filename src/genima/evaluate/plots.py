@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -48,12 +49,17 @@ def success_by_task(table: Table, path: Path) -> Path:
         ax.bar(x + (j - (len(runs) - 1) / 2) * width, vals, width, yerr=errs, capsize=2, label=r.label,
                color=PALETTE[j % len(PALETTE)], error_kw={"elinewidth": 0.8, "alpha": 0.7})
     ax.set_xticks(x, [t.replace("_", " ") for t in rows], rotation=20, ha="right")
-    ax.set_ylabel("success (%)")
+    _success_axis(ax, "success (%)")
+    ax.legend(frameon=False, fontsize=8, ncols=min(4, len(runs)), loc="upper left", bbox_to_anchor=(0, 1.18))
+    return _save(fig, path)
+
+
+def _success_axis(ax: Any, label: str) -> None:
+    """The y axis every success chart shares: percent, light grid, no top/right frame."""
+    ax.set_ylabel(label)
     ax.set_ylim(0, 105)
     ax.grid(axis="y", alpha=0.3)
     ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(frameon=False, fontsize=8, ncols=min(4, len(runs)), loc="upper left", bbox_to_anchor=(0, 1.18))
-    return _save(fig, path)
 
 
 def perturbations(groups: dict[str, dict[str, Run]], path: Path) -> Path:
@@ -71,10 +77,7 @@ def perturbations(groups: dict[str, dict[str, Run]], path: Path) -> Path:
         ax.bar(x + (j - (len(groups) - 1) / 2) * width, vals, width, yerr=errs, capsize=2, label=agent,
                color=PALETTE[j % len(PALETTE)], error_kw={"elinewidth": 0.8, "alpha": 0.7})
     ax.set_xticks(x, [c.replace("_", " ") for c in cats], rotation=15, ha="right")
-    ax.set_ylabel("mean success (%)")
-    ax.set_ylim(0, 105)
-    ax.grid(axis="y", alpha=0.3)
-    ax.spines[["top", "right"]].set_visible(False)
+    _success_axis(ax, "mean success (%)")
     ax.legend(frameon=False, fontsize=8)
     ax.set_title("Perturbations", fontsize=10)
     return _save(fig, path)
