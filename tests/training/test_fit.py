@@ -129,3 +129,14 @@ def test_changed_config_starts_fresh_instead_of_resuming(tmp_path: Path) -> None
     result = fit(TinyRegressor(), _data(), None, _cfg(3), tmp_path, "test", {"trainer": {"max_steps": 3}, "lr": 0.1})
     assert result.global_step == 3
     assert (tmp_path / "checkpoints.stale-0" / "last.ckpt").is_file()
+
+
+def test_config_changes_ignore_settings_that_do_not_change_what_is_learned() -> None:
+    from genima.training.loop import config_changes
+
+    saved = {"lr": 0.01, "trainer": {"max_steps": 4, "checkpoint_every_n_steps": 2}}
+    # threads, save cadence and a longer run are resumable; a key the old config lacks counts only if learned
+    current = {"lr": 0.01, "trainer": {"max_steps": 9, "checkpoint_every_n_steps": 5, "cpu_threads": 1}}
+    assert config_changes(saved, current) == []
+    assert config_changes(saved, {**current, "lr": 0.1}) == ["lr"]
+    assert config_changes(saved, {**current, "batch": 8}) == ["batch"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from genima.cfg import value
+from genima.cfg import subset, value
 
 
 @dataclass
@@ -20,6 +20,8 @@ class BenchConfig:
     store_compression_levels: list[int] = value([9, 15], help="Zstd levels of our store to compare")
     # controller (genima bench controller): ACT latency at batch 1 and loader vs training-step throughput
     controller_iters: int = value(20, ge=1, help="timed ACT predictions per variant (after warm-up)")
+    controller_latency_models: list[str] = subset(["paper", "cpu"], "paper", "cpu",
+                                                  help="ACT sizes timed: paper (configs/paper.yaml), cpu (params.yaml)")
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")

@@ -1,7 +1,8 @@
 """``genima bench controller``: ACT inference latency and training-data throughput, as ratios in one run.
 
-1. Latency of ``Controller.predict`` at batch 1 for the paper-size ACT (4 views of 256x256, ResNet-18 width 64,
-   hidden 256, 4 encoder / 6 decoder layers, FF 2048), end to end from uint8 views to a (20, 8) chunk.
+1. Latency of ``Controller.predict`` at batch 1 on 4 views of 256x256, end to end from uint8 views to a (20, 8)
+   chunk, for the paper-size ACT (ResNet-18 width 64, hidden 256, 4 encoder / 6 decoder layers, FF 2048) and the
+   CPU profile's ACT (width 16, hidden 64, 2 / 2 layers, FF 256) (``controller_latency_models``).
    Baseline: fp32 with one backbone call per view (the original ACT's loop over cameras). Variants: the 4 views
    batched through the backbone in one call, bf16 autocast, channels_last, torch.compile.
 2. Samples/s of the training data loader with the paper's augmentations (256 px, 4 views) for 1 and 2 worker
@@ -63,40 +64,63 @@ def _inputs(size: int) -> tuple[np.ndarray, np.ndarray]:
     return g.integers(0, 255, (len(VIEW_ORDER), size, size, 3), dtype=np.uint8), g.normal(size=NUM_JOINTS)
 
 
-def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
-    """Every variant is built and warmed up first, then timed in interleaved rounds (one call of each variant
-    per round), so that load changes on a shared machine hit all variants alike; min and median per variant."""
-    size = 256
+LATENCY_MODELS = ("paper", "cpu")
+
+
+def latency_model_config(model: str) -> ControllerConfig:
+    """``paper``: the ACT of configs/paper.yaml; ``cpu``: the CPU profile's ACT (params.yaml defaults)."""
+    if model == "paper":
+        return paper_controller_config()
+    if model == "cpu":
+        return ControllerConfig()
+    raise ValueError(f"controller_latency_models: unknown model {model!r}; valid: {list(LATENCY_MODELS)}")
+
+
+def _latency_variants(model: str, compile_too: bool) -> list[tuple[str, dict[str, Any], bool]]:
+    """(name, Controller.optimize options, views batched). bf16 only for the paper model (where it is asked
+    about: it is 6-50x slower on CPUs without AVX-512-BF16/AMX, docs/benchmarks.md)."""
     variants: list[tuple[str, dict[str, Any], bool]] = [
         ("fp32, one backbone call per view (baseline)", {"precision": "fp32"}, False),
         ("fp32, 4 views in one call", {"precision": "fp32"}, True),
         ("fp32, batched + channels_last", {"precision": "fp32", "channels_last": True}, True),
-        ("bf16 autocast, batched", {"precision": "bf16"}, True),
-        ("bf16 autocast, batched + channels_last", {"precision": "bf16", "channels_last": True}, True),
     ]
-    if cfg.controller_compile:
-        variants += [("fp32, batched + channels_last + torch.compile",
-                      {"precision": "fp32", "channels_last": True, "compile": True}, True),
-                     ("bf16, batched + channels_last + torch.compile",
-                      {"precision": "bf16", "channels_last": True, "compile": True}, True)]
+    if model == "paper":
+        variants += [("bf16 autocast, batched", {"precision": "bf16"}, True),
+                     ("bf16 autocast, batched + channels_last", {"precision": "bf16", "channels_last": True}, True)]
+    if compile_too:
+        variants.append(("fp32, batched + channels_last + torch.compile",
+                         {"precision": "fp32", "channels_last": True, "compile": True}, True))
+        if model == "paper":
+            variants.append(("bf16, batched + channels_last + torch.compile",
+                             {"precision": "bf16", "channels_last": True, "compile": True}, True))
+    return variants
+
+
+def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
+    """Every variant of every model is built and warmed up first, then timed in interleaved rounds (one call of
+    each per round), so that load changes on a shared machine hit all alike; min and median per variant. The
+    ratio column is against the same model's baseline."""
+    size = 256
     views, joints = _inputs(size)
     rows: list[dict[str, Any]] = []
     ready: list[tuple[dict[str, Any], Controller]] = []
-    for name, opts, batched in variants:
-        log.info(f"bench controller: latency, building and warming up: {name}")
-        row: dict[str, Any] = {"variant": name, "times": []}
-        rows.append(row)
-        c = _controller(paper_controller_config(), size)
-        c.policy.vision.batch_views = batched
-        try:
-            c.optimize(**opts)
-            for _ in range(3):
-                c.predict(views, joints, 1.0, GOAL)
-        except Exception as exc:  # e.g. torch.compile without a working compiler
-            log.info(f"bench controller: {name} failed: {exc}")
-            row["error"] = str(exc).splitlines()[0][:200]
-            continue
-        ready.append((row, c))
+    for model in cfg.controller_latency_models:
+        model_cfg = latency_model_config(model)
+        for name, opts, batched in _latency_variants(model, cfg.controller_compile):
+            log.info(f"bench controller: latency, building and warming up: {model}, {name}")
+            row: dict[str, Any] = {"model": model, "variant": name, "times": []}
+            rows.append(row)
+            c = _controller(model_cfg, size)
+            c.policy.vision.batch_views = batched
+            try:
+                c.optimize(**opts)
+                for _ in range(3):
+                    c.predict(views, joints, 1.0, GOAL)
+            except Exception as exc:  # e.g. torch.compile without a working compiler
+                log.info(f"bench controller: {name} failed: {exc}")
+                row["error"] = str(exc).splitlines()[0][:200]
+                continue
+            ready.append((row, c))
     for i in range(cfg.controller_iters):
         log.info(f"bench controller: latency round {i + 1}/{cfg.controller_iters}")
         for row, c in ready:
@@ -109,10 +133,12 @@ def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
             row["ms"] = min(row["times"]) * 1e3
             row["median_ms"] = statistics.median(row["times"]) * 1e3
             row["hz"] = 1e3 / row["ms"]
-    base = rows[0].get("ms")
-    for r in rows:
-        if "ms" in r and base:
-            r["speedup"] = base / r["ms"]
+    for model in cfg.controller_latency_models:
+        same = [r for r in rows if r["model"] == model]
+        base = same[0].get("ms")
+        for r in same:
+            if "ms" in r and base:
+                r["speedup"] = base / r["ms"]
     return rows
 
 
@@ -194,10 +220,11 @@ def run(cfg: BenchConfig) -> int:
     throughput = throughput_table(cfg) if "throughput" in cfg.controller_parts else []
     path = save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency,
                                                      "throughput": throughput})
-    print_table(f"ACT latency, batch 1, 4 views of 256x256, paper-size model ({threads} torch threads)",
-                [(r["variant"], f"{r['ms']:.1f}", f"{r['median_ms']:.1f}", f"{r['hz']:.1f}", f"{r['speedup']:.2f}x")
-                 if "ms" in r else (r["variant"], "failed", "-", "-", r["error"][:60]) for r in latency],
-                ("variant", "best ms", "median ms", "Hz (best)", "vs baseline"))
+    print_table(f"ACT latency, batch 1, 4 views of 256x256 ({threads} torch threads)",
+                [(r["model"], r["variant"], f"{r['ms']:.1f}", f"{r['median_ms']:.1f}", f"{r['hz']:.1f}",
+                  f"{r['speedup']:.2f}x")
+                 if "ms" in r else (r["model"], r["variant"], "failed", "-", "-", r["error"][:60]) for r in latency],
+                ("model", "variant", "best ms", "median ms", "Hz (best)", "vs the model's baseline"))
     print_table(f"training samples/s (batch {cfg.controller_batch_size}, augmentations on)",
                 [(r["profile"], str(r["view_size"]), f"{r['loader_1w']:.1f}", f"{r['loader_2w']:.1f}",
                   f"{r['train_step']:.2f}", f"{r['loader_2w_over_step']:.1f}x") for r in throughput],
