@@ -70,6 +70,11 @@ def test_quickstart_runs_the_pipeline_and_dvc_tracks_params(tmp_path: Path) -> N
     metrics = json.loads((report / "metrics.json").read_text())
     assert {"expert", "oracle", "genima", "act"} <= set(metrics), metrics
     assert _stale_stages(repo) == set()
+    times = json.loads((repo / "outputs" / "pipeline_times.json").read_text())
+    ran = {s["stage"]: s for s in times["stages"]}
+    assert {"collect_train", "render", "train_diffusion", "train_controller", "eval_genima", "report"} <= set(ran)
+    assert all(s["status"] == "ran" and s["seconds"] > 0 for s in ran.values()), times
+    assert sum(s["seconds"] for s in ran.values()) <= times["total_s"]
 
     # Changing an evaluation parameter reaches only the evaluation stages (the report follows when their
     # outputs change; nothing upstream is stale).
@@ -85,3 +90,5 @@ def test_quickstart_runs_the_pipeline_and_dvc_tracks_params(tmp_path: Path) -> N
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "didn't change, skipping" in proc.stdout + proc.stderr
     assert "Running stage" not in proc.stdout + proc.stderr
+    times = json.loads((repo / "outputs" / "pipeline_times.json").read_text())
+    assert {s["status"] for s in times["stages"]} == {"reused"} and len(times["stages"]) == len(ran)

@@ -48,6 +48,7 @@ class QuickstartConfig:
     stages: list[str] = field(default_factory=list)  # empty: all stages up to the report
     force: bool = False  # rerun stages even when DVC finds them up to date
     report: str = "outputs/report/report.html"
+    stage_times: str = "outputs/pipeline_times.json"  # wall time per stage of this run (docs/benchmarks.md)
 
 
 @dataclass

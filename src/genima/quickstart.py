@@ -8,13 +8,16 @@ so a second run reuses what is done.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from genima.config import QuickstartConfig
 from genima.errors import GenimaError
+from genima.fileio import write_json
 from genima.log import get_logger
 
 log = get_logger(__name__)
@@ -40,15 +43,58 @@ def run(cfg: QuickstartConfig) -> int:
     cmd = [*dvc, "repro", *(["--force"] if cfg.force else []), *cfg.stages]
     log.info(f"running the tiny pipeline in {root}: {' '.join(cmd[2:])}")
     t0 = time.time()
-    proc = subprocess.run(cmd, cwd=root, env=env)
-    if proc.returncode != 0:
-        raise GenimaError(f"`dvc repro` failed (exit {proc.returncode}); the message above names the stage. "
+    returncode, stages = run_timed(cmd, root, env)
+    total = time.time() - t0
+    times_path = root / cfg.stage_times
+    write_json(times_path, {"total_s": round(total, 1), "returncode": returncode, "stages": stages})
+    print(stage_table(stages, total))
+    if returncode != 0:
+        raise GenimaError(f"`dvc repro` failed (exit {returncode}); the message above names the stage. "
                           "Fix it and rerun: finished stages are reused")
     report = root / cfg.report
-    print(f"\ngenima quickstart finished in {time.time() - t0:.0f} s")
+    print(f"\ngenima quickstart finished in {total:.0f} s (per stage: {times_path})")
     if report.is_file():
         print(f"report: {report}")
         md = report.with_suffix(".md")
         if md.is_file():
             print("\n" + md.read_text().split("\n\n## ")[0][:3000])
     return 0
+
+
+_RUNNING = re.compile(r"Running stage '([^']+)'")
+_SKIPPED = re.compile(r"Stage '([^']+)' didn't change, skipping")
+
+
+def run_timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> tuple[int, list[dict[str, Any]]]:
+    """Run ``dvc repro``, passing its output through unchanged (progress bars included), and time each stage
+    from DVC's own "Running stage" lines: a stage runs until the next one starts or DVC exits."""
+    stages: list[dict[str, Any]] = []
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    assert proc.stdout is not None
+    pending = ""
+
+    def close_running(now: float) -> None:
+        if stages and stages[-1]["status"] == "running":
+            stages[-1].update(status="ran", seconds=round(now - stages[-1].pop("start"), 1))
+
+    while chunk := os.read(proc.stdout.fileno(), 65536):
+        sys.stdout.buffer.write(chunk)
+        sys.stdout.buffer.flush()
+        *lines, pending = (pending + chunk.decode(errors="replace")).split("\n")
+        for line in lines:
+            if m := _RUNNING.search(line):
+                close_running(time.time())
+                stages.append({"stage": m.group(1), "status": "running", "start": time.time()})
+            elif m := _SKIPPED.search(line):
+                close_running(time.time())
+                stages.append({"stage": m.group(1), "status": "reused", "seconds": 0.0})
+    returncode = proc.wait()
+    if stages and stages[-1]["status"] == "running":
+        stages[-1].update(status="ran" if returncode == 0 else "failed",
+                          seconds=round(time.time() - stages[-1].pop("start"), 1))
+    return returncode, stages
+
+
+def stage_table(stages: list[dict[str, Any]], total: float) -> str:
+    rows = [f"| {s['stage']} | {s['status']} | {s['seconds'] / 60:.1f} |" for s in stages]
+    return "\n".join(["", "| stage | status | minutes |", "|---|---|---|", *rows, f"| total | | {total / 60:.1f} |"])

@@ -178,7 +178,7 @@ def _loader_rate(ds: ControllerDataset, workers: int, batch: int, batches: int) 
 def _train_step_rate(cfg: ControllerConfig, ds: ControllerDataset, batch: int, repeats: int) -> float:
     torch.manual_seed(0)
     module = ControllerModule(cfg, _stats(), ds.goal_embeddings[GOAL].shape[0], ds.num_views, ds.view_size)
-    opt = module.configure_optimizers()
+    opt = module.build_optimizer()
     data = torch.utils.data.default_collate([ds[i] for i in range(batch)])
     times = []
     for _ in range(repeats + 1):

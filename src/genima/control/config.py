@@ -94,6 +94,10 @@ class OptimConfig:
     lr: float = value(1e-3, gt=0.0)
     backbone_lr: float = value(1e-3, gt=0.0)
     weight_decay: float = value(1e-4, ge=0.0)
+    lr_schedule: str = choice("constant", "constant", "cosine",
+                              help="cosine: decay to 0 over trainer.max_steps (ours, for short CPU runs; paper: "
+                                   "constant)")
+    warmup_steps: int = value(0, ge=0, help="linear warm-up steps before the schedule")
 
 
 @dataclass

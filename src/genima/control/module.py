@@ -62,7 +62,18 @@ class ControllerModule(L.LightningModule):
             self.log("val/joint_abs_err", (err * m).sum() / m.sum().clamp_min(1), on_epoch=True, sync_dist=True,
                      batch_size=bs)
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
+    def configure_optimizers(self) -> dict[str, Any]:
+        """AdamW with ``optim.lr_schedule`` over the trainer's ``max_steps`` (diffusers' schedules)."""
+        from diffusers.optimization import get_scheduler
+
+        o = self.cfg.optim
+        optimizer = self.build_optimizer()
+        name = "constant_with_warmup" if o.lr_schedule == "constant" else o.lr_schedule
+        schedule = get_scheduler(name, optimizer, num_warmup_steps=o.warmup_steps,
+                                 num_training_steps=max(int(self.trainer.max_steps), 1))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
+
+    def build_optimizer(self) -> torch.optim.Optimizer:
         """AdamW; the ResNet trunk may have its own learning rate (paper: both 1e-5), FiLM layers do not."""
         o = self.cfg.optim
         backbone = self.policy.vision.backbone
