@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from genima.constants import VIEW_ORDER
 from genima.control.act import ACTPolicy
 from genima.control.normalize import compute_stats
 
@@ -70,3 +71,25 @@ def test_inference_uses_zero_latent_and_is_deterministic(act, controller_store):
         a = policy.predict(b["views"], b["joints"], b["gripper"], b["language"])
         c = policy.predict(b["views"], b["joints"], b["gripper"], b["language"])
     torch.testing.assert_close(a, c, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize(("last_stride", "keypoints", "tokens_per_view"), [(2, False, 1), (1, False, 4), (1, True, 5)])
+def test_finer_image_tokens_and_keypoint_tokens(controller_store, last_stride, keypoints, tokens_per_view):
+    cfg = tiny_controller_config("act")
+    cfg.vision.last_stride, cfg.act.keypoint_tokens = last_stride, keypoints
+    policy = ACTPolicy(cfg, compute_stats(controller_store, controller_store.keys()), 32, len(VIEW_ORDER))
+    batch = tiny_batch(controller_store, cfg)
+    tokens = policy._image_tokens(batch["views"], batch["language"])
+    assert tokens.shape[1] == len(VIEW_ORDER) * tokens_per_view  # 32-px views: 1x1 at stride 32, 2x2 at 16
+    policy.loss(batch)["loss"].backward()
+    if keypoints:  # the keypoint path is trained
+        assert policy.keypoint_proj.weight.grad.abs().sum() > 0 and policy.keypoints.log_temperature.grad != 0
+
+
+def test_spatial_softmax_finds_a_bright_spot():
+    from genima.control.vision import SpatialSoftmax
+
+    feats = torch.zeros(1, 2, 5, 9)
+    feats[0, 0, 0, 8] = feats[0, 1, 4, 0] = 50.0  # top right, bottom left
+    points = SpatialSoftmax()(feats)
+    torch.testing.assert_close(points[0], torch.tensor([[1.0, -1.0], [-1.0, 1.0]]), atol=1e-3, rtol=0)

@@ -3,7 +3,8 @@ Overview"; official-implementation-notes.md).
 
 * Vision: one ResNet-18 for all views (:mod:`genima.control.vision`), FiLM on layers 2-4 from the goal
   embedding; each view's layer-4 map becomes tokens (1x1 projection, 2-D sine positions + a learned view
-  embedding).
+  embedding). Option (ours, ``act.keypoint_tokens``): one more token per view from the spatial-softmax
+  keypoints of the projected map, so sphere positions finer than a token's cell reach the transformer.
 * Tokens of the transformer encoder: [style latent z, proprioception, language, image tokens...]; the
   proprioception (7 joints + gripper) goes through Linear-Dropout(0.3)-Linear.
 * CVAE encoder (training only): [CLS, proprioception, action chunk] -> mean and log-variance of z (32-d);
@@ -28,7 +29,7 @@ from torch import nn
 from genima.constants import ACTION_DIM, NUM_JOINTS
 from genima.control.config import ControllerConfig
 from genima.control.normalize import Normalizer
-from genima.control.vision import MultiViewEncoder
+from genima.control.vision import MultiViewEncoder, SpatialSoftmax
 
 
 def sine_positions_1d(n: int, dim: int, device: torch.device | None = None) -> torch.Tensor:
@@ -65,8 +66,12 @@ class ACTPolicy(nn.Module):
         self.cfg, self.chunk_size, self.num_views = cfg, cfg.chunk_size, num_views
         hidden = a.hidden_dim
         self.normalizer = Normalizer(stats, "zscore")
-        self.vision = MultiViewEncoder(lang_dim, width=v.width, pretrained=v.pretrained_backbone, norm=v.norm)
+        self.vision = MultiViewEncoder(lang_dim, width=v.width, pretrained=v.pretrained_backbone, norm=v.norm,
+                                       last_stride=v.last_stride)
         self.input_proj = nn.Conv2d(self.vision.out_channels, hidden, kernel_size=1)
+        if a.keypoint_tokens:
+            self.keypoints = SpatialSoftmax()
+            self.keypoint_proj = nn.Linear(2 * hidden, hidden)
         self.view_embed = nn.Embedding(num_views, hidden)
         self.proprio = nn.Sequential(nn.Linear(ACTION_DIM, hidden), nn.Dropout(a.proprio_dropout),
                                      nn.Linear(hidden, hidden))
@@ -103,11 +108,15 @@ class ACTPolicy(nn.Module):
     def _image_tokens(self, views: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
         feats = self.vision(views, language)  # (B, V, C, h, w)
         B, V, _C, h, w = feats.shape
-        tokens = self.input_proj(feats.flatten(0, 1))  # (B*V, hidden, h, w)
-        tokens = tokens.flatten(2).transpose(1, 2).reshape(B, V, h * w, -1)
+        maps = self.input_proj(feats.flatten(0, 1))  # (B*V, hidden, h, w)
+        tokens = maps.flatten(2).transpose(1, 2).reshape(B, V, h * w, -1)
         pos = sine_positions_2d(h, w, tokens.shape[-1], tokens.device).to(tokens.dtype)
-        tokens = tokens + pos[None, None] + self.view_embed.weight[None, :V, None].to(tokens.dtype)
-        return tokens.reshape(B, V * h * w, -1)
+        view = self.view_embed.weight[None, :V, None].to(tokens.dtype)
+        tokens = tokens + pos[None, None] + view
+        if self.cfg.act.keypoint_tokens:  # one more token per view: where each channel's evidence is
+            keypoint = self.keypoint_proj(self.keypoints(maps).reshape(B, V, -1)) + view[:, :, 0]
+            tokens = torch.cat([tokens, keypoint[:, :, None]], dim=2)
+        return tokens.reshape(B, -1, tokens.shape[-1])
 
     def _decode(self, views: torch.Tensor, proprio: torch.Tensor, language: torch.Tensor,
                 z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -39,6 +39,8 @@ class VisionConfig:
                        help="auto: frozen batch norm with pretrained weights, group norm from random init")
     width: int = value(16, ge=8, help="channels of the first ResNet-18 stage: 64 = torchvision's ResNet-18 (paper); "
                                        "the CPU profile uses 16 (16x fewer FLOPs, random init only)")
+    last_stride: int = choice(2, 2, 1, help="stride of ResNet layer 4; 1 keeps layer 3's resolution (4x the image "
+                                           "tokens; ours, for small views: 64 px gives 2x2 tokens per view at 2)")
 
 
 @dataclass
@@ -56,6 +58,8 @@ class ActConfig:
     kl_weight: float = value(10.0, ge=0.0)
     gripper_weight: float = value(0.05, ge=0.0, help="weight of the gripper BCE loss (official code: 0.05)")
     proprio_dropout: float = value(0.3, ge=0.0, le=1.0)
+    keypoint_tokens: bool = value(False, help="add one token per view of spatial-softmax keypoints of the image "
+                                              "features (ours; Levine et al. 2016): sub-cell sphere positions")
 
 
 @dataclass

@@ -53,10 +53,12 @@ class FiLM(nn.Module):
 class FilmResNet18(nn.Module):
     """ResNet-18 trunk (no pooling/fc) with FiLM after layers 2-4.
 
-    ``forward(images (N, 3, H, W) float in [0, 1], cond (N, cond_dim)) -> (N, 8*width, H/32, W/32)``.
+    ``forward(images (N, 3, H, W) float in [0, 1], cond (N, cond_dim)) -> (N, 8*width, H/32, W/32)``
+    (``H/16, W/16`` with ``last_stride=1``; the weights' shapes do not depend on it).
     """
 
-    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto"):
+    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto",
+                 last_stride: int = 2):
         super().__init__()
         if norm == "auto":
             norm = "frozen_bn" if pretrained else "group_norm"
@@ -69,7 +71,7 @@ class FilmResNet18(nn.Module):
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
         inplanes = width
-        for i, (mult, stride) in enumerate(((1, 1), (2, 2), (4, 2), (8, 2)), start=1):
+        for i, (mult, stride) in enumerate(((1, 1), (2, 2), (4, 2), (8, last_stride)), start=1):
             planes = width * mult
             downsample = None
             if stride != 1 or inplanes != planes:
@@ -118,9 +120,10 @@ class FilmResNet18(nn.Module):
 class MultiViewEncoder(nn.Module):
     """All views of a batch through one backbone call: ``(B, V, 3, H, W), (B, D) -> (B, V, C, h, w)``."""
 
-    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto"):
+    def __init__(self, cond_dim: int, width: int = 64, pretrained: bool = False, norm: str = "auto",
+                 last_stride: int = 2):
         super().__init__()
-        self.backbone = FilmResNet18(cond_dim, width=width, pretrained=pretrained, norm=norm)
+        self.backbone = FilmResNet18(cond_dim, width=width, pretrained=pretrained, norm=norm, last_stride=last_stride)
         self.out_channels = self.backbone.out_channels
         #: False runs one backbone call per view (the original ACT's loop over cameras; kept for the benchmark)
         self.batch_views = True
@@ -134,3 +137,20 @@ class MultiViewEncoder(nn.Module):
         flat = views.flatten(0, 1).contiguous(memory_format=fmt)
         feats = self.backbone(flat, cond.repeat_interleave(V, dim=0))
         return feats.reshape(B, V, *feats.shape[1:])
+
+
+class SpatialSoftmax(nn.Module):
+    """Expected image coordinates of each channel's softmax over positions (Levine et al. 2016):
+    ``(N, C, h, w) -> (N, C, 2)`` with x, y in [-1, 1]; a learned temperature sharpens the softmax."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+
+    def forward(self, feats: torch.Tensor) -> torch.Tensor:
+        h, w = feats.shape[-2:]
+        attn = torch.softmax(feats.flatten(2).float() / self.log_temperature.exp(), dim=-1)  # (N, C, h*w)
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h, device=feats.device),
+                                torch.linspace(-1, 1, w, device=feats.device), indexing="ij")
+        grid = torch.stack([xs.reshape(-1), ys.reshape(-1)], dim=-1)  # (h*w, 2)
+        return (attn @ grid).to(feats.dtype)
