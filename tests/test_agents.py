@@ -117,9 +117,6 @@ def test_oracle_draws_ground_truth_targets_deterministically(sphere_controller, 
     first = agent.last_targets.copy()
     assert first.shape == (64, 64, 3)  # the controller's 32 px views, tiled
     assert out.time_s["render"] > 0 and out.time_s["controller"] > 0 and out.time_s["expert"] > 0
-    # the target of step t is the expert plan's command of step t+K-1, drawn from the env's own kinematics
-    poses, _ = agent.target(0)
-    assert np.allclose(poses, env.env.link_poses_of(agent._plan.joints[agent.K - 1]))
     _episode(env, agent)
     assert np.array_equal(agent.last_targets, first)  # same seed, same backgrounds and spheres
 
@@ -167,3 +164,28 @@ def test_a_diffusion_agent_folder_is_one_checkpoint(pixel_diffusion, rgb_control
     assert checkpoint_sets(folder, rgb_controller, 1)[0].diffusion == str(folder)
     with pytest.raises(MissingCheckpoint, match="one checkpoint folder"):
         checkpoint_sets(folder, rgb_controller, 2)
+
+
+@pytest.mark.slow
+def test_oracle_targets_are_the_demonstrations_future_steps(sphere_controller):
+    """The oracle's target for step t is what `genima collect` records at min(t+K, T-1) for the same seed."""
+    from genima.evaluate.env import make_eval_env
+    from genima.sim.collect import run_expert_episode
+
+    seed = 1_000_003
+    demo_env = make_eval_env("push_button", SimConfig(image_size=32))
+    demo, reason = run_expert_episode(demo_env.env, seed)
+    assert demo is not None, reason
+    agent = build_agent(EvalConfig(agent="oracle"), _sets(sphere_controller))
+    env = make_eval_env("push_button", SimConfig(image_size=32))
+    agent.attach(env)
+    obs = env.reset(seed)
+    agent.reset(obs.goal)
+    T = len(demo.joint_positions)
+    for t in (0, 10, T - agent.K - 1, T - 3, T + 20):
+        poses, grip = agent.target(t)
+        tk = min(t + agent.K, T - 1)
+        np.testing.assert_allclose(poses, demo.link_poses[tk], atol=1e-6)
+        assert grip == bool(demo.gripper_open[tk])
+    # planning ahead did not move the episode's own state
+    np.testing.assert_array_equal(env.env.physics.joint_positions, obs.joint_positions)

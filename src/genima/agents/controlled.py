@@ -128,12 +128,16 @@ def training_render_config(controller: Any) -> tuple[Any, str]:
 
 
 class OracleAgent(ControllerAgent):
-    """The controller fed ground-truth target spheres: those of the scripted expert's plan ``K`` steps ahead.
+    """The controller fed ground-truth target spheres: those of the scripted expert's demonstration ``K`` steps
+    ahead, exactly as ``genima render`` drew the training data.
 
-    The plan is made once after reset from the initial state (the demonstrations' planner); the target for
-    step t is the plan's joint command of step ``min(t+K, T) - 1`` (what the arm tracks at step t+K) drawn
-    with the sphere spec and backgrounds of the controller's training data. Backgrounds are seeded by the
-    episode seed and step, so an episode replays identically.
+    After reset the expert plans from the initial state (the demonstrations' planner) and the plan is executed
+    open loop on a copy of the physics state (no rendering, :meth:`Physics.rollout_joint_positions`): the
+    joint positions and gripper commands a demonstration would record. The target for step t is that
+    demonstration's step ``min(t+K, T-1)``, the one the training views of step t show; drawing the plan's joint
+    *command* instead would show targets the arm never reaches under contact (a pressed button, a grasped
+    handle), which the controller never saw in training. Sphere spec and backgrounds are those of the training
+    data; backgrounds are seeded by the episode seed and step, so an episode replays identically.
     """
 
     name = "oracle"
@@ -150,6 +154,8 @@ class OracleAgent(ControllerAgent):
         self.backgrounds = BackgroundSource(self.render_cfg.backgrounds)
         self._env: Any = None
         self._plan: Any = None
+        self._demo_joints = np.zeros((0, 7))
+        self._demo_gripper = np.zeros(0, bool)
         self._seed = 0
 
     def attach(self, env: Any) -> None:
@@ -160,14 +166,16 @@ class OracleAgent(ControllerAgent):
         if self._env is None:
             raise AgentError("the oracle agent needs the simulator: attach(env) before reset()")
         with self.timings.measure("expert"):
-            self._plan = self._env.expert_plan()
+            self._plan = plan = self._env.expert_plan()
+            self._demo_joints = self._env.physics.rollout_joint_positions(plan.actions())
+            # a demonstration records, at step t, the gripper command in effect (that of action t-1)
+            self._demo_gripper = np.concatenate([[self._env.physics.gripper_command >= 0.5], plan.gripper >= 0.5])
         self._seed = int(self._env.seed_value or 0)
 
     def target(self, step: int) -> tuple[np.ndarray, bool]:
         """World link poses (L, 4, 4) and gripper state of the target for ``step``."""
-        n = len(self._plan)
-        idx = int(np.clip(step + self.K - 1, 0, n - 1))
-        return self._env.link_poses_of(self._plan.joints[idx]), bool(self._plan.gripper[idx] >= 0.5)
+        idx = min(step + self.K, len(self._demo_joints) - 1)
+        return self._env.link_poses_of(self._demo_joints[idx]), bool(self._demo_gripper[idx])
 
     def controller_views(self, observation: Observation) -> np.ndarray:
         from genima.targets.compose import background_rng, composite, spheres_over_backgrounds

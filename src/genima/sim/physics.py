@@ -7,6 +7,8 @@ command is open (1) or closed (0).
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 
@@ -106,12 +108,28 @@ class Physics:
     # --- control -------------------------------------------------------------------------------------
     def step(self, joint_targets: np.ndarray, gripper_open: float) -> None:
         """One 20 Hz control step; raises :class:`SimulationUnstable` on NaN or exploding velocities."""
-        targets = np.clip(joint_targets[:NUM_JOINTS], robot.JOINT_LOWER, robot.JOINT_UPPER)
-        self.data.ctrl[self.arm_ctrl] = targets
-        self.gripper_command = 1.0 if gripper_open >= 0.5 else 0.0
-        self.data.ctrl[self.grip_ctrl] = 255.0 * self.gripper_command
-        mujoco.mj_step(self.model, self.data, nstep=SUBSTEPS)
+        self.gripper_command = self._control_step(self.data, joint_targets, gripper_open)
         self.check_stable()
+
+    def _control_step(self, data: mujoco.MjData, joint_targets: np.ndarray, gripper_open: float) -> float:
+        data.ctrl[self.arm_ctrl] = np.clip(joint_targets[:NUM_JOINTS], robot.JOINT_LOWER, robot.JOINT_UPPER)
+        command = 1.0 if gripper_open >= 0.5 else 0.0
+        data.ctrl[self.grip_ctrl] = 255.0 * command
+        mujoco.mj_step(self.model, data, nstep=SUBSTEPS)
+        return command
+
+    def rollout_joint_positions(self, actions: np.ndarray) -> np.ndarray:
+        """Joint positions (len(actions)+1, 7): now and after each action executed open loop from the current
+        state, simulated on a copy of the state (this one does not change; no rendering). What a demonstration
+        of ``actions`` records as ``joint_positions``. Steps after the state turns non-finite repeat the last
+        finite one."""
+        data = copy.copy(self.data)
+        out = [data.qpos[self.arm_qpos].copy()]
+        for action in actions:
+            self._control_step(data, action[:NUM_JOINTS], float(action[NUM_JOINTS]))
+            q = data.qpos[self.arm_qpos]
+            out.append(q.copy() if np.all(np.isfinite(q)) else out[-1])
+        return np.stack(out)
 
     def check_stable(self) -> None:
         d = self.data
