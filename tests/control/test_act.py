@@ -93,3 +93,21 @@ def test_spatial_softmax_finds_a_bright_spot():
     feats[0, 0, 0, 8] = feats[0, 1, 4, 0] = 50.0  # top right, bottom left
     points = SpatialSoftmax()(feats)
     torch.testing.assert_close(points[0], torch.tensor([[1.0, -1.0], [-1.0, 1.0]]), atol=1e-3, rtol=0)
+
+
+def test_proprio_noise_is_training_only(controller_store):
+    cfg = tiny_controller_config("act")
+    cfg.act.dropout = cfg.act.proprio_dropout = 0.0
+    torch.manual_seed(0)
+    policy = ACTPolicy(cfg, compute_stats(controller_store, controller_store.keys()), 32, len(VIEW_ORDER))
+    batch = tiny_batch(controller_store, cfg)
+
+    def loss(noise: float, train: bool) -> torch.Tensor:
+        policy.cfg.act.proprio_noise_std = noise
+        policy.train(train)
+        torch.manual_seed(1)  # same latent sample
+        with torch.no_grad():
+            return policy.loss(batch)["loss"]
+
+    assert torch.equal(loss(0.5, train=False), loss(0.0, train=False))
+    assert not torch.equal(loss(0.5, train=True), loss(0.0, train=True))

@@ -130,7 +130,10 @@ class ACTPolicy(nn.Module):
 
     # --- API ----------------------------------------------------------------------------------------------
     def loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        proprio = self._proprio_input(batch["joints"], batch["gripper"])
+        joints_in = batch["joints"]
+        if self.training and self.cfg.act.proprio_noise_std > 0:
+            joints_in = joints_in + torch.randn_like(joints_in) * self.cfg.act.proprio_noise_std
+        proprio = self._proprio_input(joints_in, batch["gripper"])
         target = self.normalizer.action(batch["actions"].float())
         mask = batch["mask"].bool()
         mu, logvar = self._latent(proprio, target, mask)

@@ -58,6 +58,9 @@ class ActConfig:
     kl_weight: float = value(10.0, ge=0.0)
     gripper_weight: float = value(0.05, ge=0.0, help="weight of the gripper BCE loss (official code: 0.05)")
     proprio_dropout: float = value(0.3, ge=0.0, le=1.0)
+    proprio_noise_std: float = value(0.0, ge=0.0, help="training only: Gaussian noise (rad) on the joint-state input,"
+                                                       " targets unchanged, so the chunk must come from the views "
+                                                       "(ours; DART-like, against copying the state)")
     keypoint_tokens: bool = value(False, help="add one token per view of spatial-softmax keypoints of the image "
                                               "features (ours; Levine et al. 2016): sub-cell sphere positions")
 
