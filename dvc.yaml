@@ -77,15 +77,13 @@ stages:
 
   # The paper's ACT baseline: the same controller on raw RGB observations.
   train_act_baseline:
-    cmd: >-
-      genima train controller --config params.yaml controller.inputs=rgb
-      out_dir=outputs/checkpoints/act_baseline
+    cmd: genima train controller --config params.yaml --section train_act_baseline
     deps:
       - outputs/targets
       - src/genima/control
       - src/genima/training
     params:
-      - train_controller
+      - train_act_baseline
       - render.K
     outs:
       - outputs/checkpoints/act_baseline:

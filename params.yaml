@@ -5,8 +5,8 @@
 profile: tiny
 
 collect:
-  tasks: [open_drawer, push_button, pick_up_cup]
-  episodes_per_task: 20
+  tasks: [open_drawer, push_button]
+  episodes_per_task: 15
   seed: 0
   workers: 2
   out_dir: outputs/demos/train
@@ -15,7 +15,7 @@ collect:
 
 collect_val:
   tasks: ${collect.tasks}
-  episodes_per_task: 3
+  episodes_per_task: 2
   split: val
   seed: 500000
   workers: 2
@@ -29,6 +29,7 @@ render:
   K: 20
   view_size: 64
   tiled: true
+  variants: [diffusion, controller, controller_rgb]  # what the stages below read (add susie, controller_full_context)
   spheres:
     stripes: true
 
@@ -47,11 +48,15 @@ train_diffusion:
   out_dir: outputs/checkpoints/diffusion
   diffusion:
     backend: pixel
+    pixel:
+      unshuffle: 4  # 3.6x cheaper steps than 2 on a CPU (docs/results.md, "Target accuracy")
+  validation:
+    max_frames: 16
   trainer:
-    max_steps: 1500
+    max_steps: 600
     batch_size: 16
-    checkpoint_every_n_steps: 500
-    val_every_n_steps: 500
+    checkpoint_every_n_steps: 200
+    val_every_n_steps: 600
 
 train_controller:
   data: outputs/targets
@@ -60,15 +65,32 @@ train_controller:
     backend: act
     inputs: genima
     chunk_size: ${render.K}
+    optim:
+      lr_schedule: cosine
+      warmup_steps: 100
   trainer:
-    max_steps: 1500
+    max_steps: 2000
     batch_size: 16
     checkpoint_every_n_steps: 500
-    val_every_n_steps: 500
+    val_every_n_steps: 1000
+
+# The paper's ACT baseline (raw RGB in): a short run, to show the column, not to compete.
+train_act_baseline:
+  data: outputs/targets
+  out_dir: outputs/checkpoints/act_baseline
+  controller:
+    backend: act
+    inputs: rgb
+    chunk_size: ${render.K}
+  trainer:
+    max_steps: 300
+    batch_size: 16
+    checkpoint_every_n_steps: 300
+    val_every_n_steps: 300
 
 eval:
   tasks: ${collect.tasks}
-  episodes: 10
+  episodes: 8
   seed: 1000000
   workers: 2
   execution_horizon: ${render.K}

@@ -28,6 +28,8 @@ MICRO = {
                                     "checkpoint_every_n_steps": 4}},
     "train_controller": {"trainer": {"max_steps": 4, "batch_size": 2, "val_every_n_steps": 4,
                                      "checkpoint_every_n_steps": 4}},
+    "train_act_baseline": {"trainer": {"max_steps": 4, "batch_size": 2, "val_every_n_steps": 4,
+                                       "checkpoint_every_n_steps": 4}},
     "eval": {"episodes": 1, "workers": 1, "sim": {"max_steps": 30}},
 }
 

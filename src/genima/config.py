@@ -51,6 +51,12 @@ class QuickstartConfig:
     stage_times: str = "outputs/pipeline_times.json"  # wall time per stage of this run (docs/benchmarks.md)
 
 
+def _act_baseline() -> TrainControllerConfig:
+    cfg = TrainControllerConfig(out_dir="outputs/checkpoints/act_baseline")
+    cfg.controller.inputs = "rgb"
+    return cfg
+
+
 @dataclass
 class GenimaConfig:
     """The whole run: one section per command. Defaults are the ``tiny`` profile."""
@@ -66,6 +72,9 @@ class GenimaConfig:
         demos="outputs/demos/val", out_dir="outputs/targets_val"))
     train_diffusion: TrainDiffusionConfig = field(default_factory=TrainDiffusionConfig)
     train_controller: TrainControllerConfig = field(default_factory=TrainControllerConfig)
+    #: the paper's ACT baseline: the same controller on raw RGB (``genima train controller --section
+    #: train_act_baseline``), with its own training budget
+    train_act_baseline: TrainControllerConfig = field(default_factory=lambda: _act_baseline())
     eval: EvalConfig = field(default_factory=EvalConfig)
     eval_targets: EvalTargetsConfig = field(default_factory=EvalTargetsConfig)
     report: ReportConfig = field(default_factory=ReportConfig)
