@@ -22,6 +22,8 @@ class BenchConfig:
     controller_iters: int = value(20, ge=1, help="timed ACT predictions per variant (after warm-up)")
     controller_latency_models: list[str] = subset(["paper", "cpu"], "paper", "cpu",
                                                   help="ACT sizes timed: paper (configs/paper.yaml), cpu (params.yaml)")
+    controller_latency_sizes: list[int] = value([256], help="view sizes timed (paper: 256; the CPU profile trains "
+                                                            "on 64)")
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")

@@ -1,8 +1,9 @@
 """``genima bench controller``: ACT inference latency and training-data throughput, as ratios in one run.
 
-1. Latency of ``Controller.predict`` at batch 1 on 4 views of 256x256, end to end from uint8 views to a (20, 8)
-   chunk, for the paper-size ACT (ResNet-18 width 64, hidden 256, 4 encoder / 6 decoder layers, FF 2048) and the
-   CPU profile's ACT (width 16, hidden 64, 2 / 2 layers, FF 256) (``controller_latency_models``).
+1. Latency of ``Controller.predict`` at batch 1 on 4 views (256x256; ``controller_latency_sizes``), end to end
+   from uint8 views to a (20, 8) chunk, for the paper-size ACT (ResNet-18 width 64, hidden 256, 4 encoder / 6
+   decoder layers, FF 2048) and the CPU profile's ACT (width 16, hidden 64, 2 / 2 layers, FF 256)
+   (``controller_latency_models``).
    Baseline: fp32 with one backbone call per view (the original ACT's loop over cameras). Variants: the 4 views
    batched through the backbone in one call, bf16 autocast, channels_last, torch.compile.
 2. Samples/s of the training data loader with the paper's augmentations (256 px, 4 views) for 1 and 2 worker
@@ -100,15 +101,14 @@ def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
     """Every variant of every model is built and warmed up first, then timed in interleaved rounds (one call of
     each per round), so that load changes on a shared machine hit all alike; min and median per variant. The
     ratio column is against the same model's baseline."""
-    size = 256
-    views, joints = _inputs(size)
     rows: list[dict[str, Any]] = []
-    ready: list[tuple[dict[str, Any], Controller]] = []
-    for model in cfg.controller_latency_models:
+    ready: list[tuple[dict[str, Any], Controller, np.ndarray, np.ndarray]] = []
+    for model, size in ((m, s) for m in cfg.controller_latency_models for s in cfg.controller_latency_sizes):
         model_cfg = latency_model_config(model)
+        views, joints = _inputs(size)
         for name, opts, batched in _latency_variants(model, cfg.controller_compile):
-            log.info(f"bench controller: latency, building and warming up: {model}, {name}")
-            row: dict[str, Any] = {"model": model, "variant": name, "times": []}
+            log.info(f"bench controller: latency, building and warming up: {model} at {size} px, {name}")
+            row: dict[str, Any] = {"model": model, "view_size": size, "variant": name, "times": []}
             rows.append(row)
             c = _controller(model_cfg, size)
             c.policy.vision.batch_views = batched
@@ -120,21 +120,21 @@ def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
                 log.info(f"bench controller: {name} failed: {exc}")
                 row["error"] = str(exc).splitlines()[0][:200]
                 continue
-            ready.append((row, c))
+            ready.append((row, c, views, joints))
     for i in range(cfg.controller_iters):
         log.info(f"bench controller: latency round {i + 1}/{cfg.controller_iters}")
-        for row, c in ready:
+        for row, c, views, joints in ready:
             t0 = time.perf_counter()
             c.predict(views, joints, 1.0, GOAL)
             row["times"].append(time.perf_counter() - t0)
-        log.info("  " + ", ".join(f"{r['times'][-1] * 1e3:.0f} ms" for r, _ in ready))
+        log.info("  " + ", ".join(f"{r['times'][-1] * 1e3:.0f} ms" for r, *_ in ready))
     for row in rows:
         if row["times"]:
             row["ms"] = min(row["times"]) * 1e3
             row["median_ms"] = statistics.median(row["times"]) * 1e3
             row["hz"] = 1e3 / row["ms"]
-    for model in cfg.controller_latency_models:
-        same = [r for r in rows if r["model"] == model]
+    for model, size in {(r["model"], r["view_size"]) for r in rows}:
+        same = [r for r in rows if (r["model"], r["view_size"]) == (model, size)]
         base = same[0].get("ms")
         for r in same:
             if "ms" in r and base:
@@ -220,11 +220,12 @@ def run(cfg: BenchConfig) -> int:
     throughput = throughput_table(cfg) if "throughput" in cfg.controller_parts else []
     path = save_results(cfg.out_dir, "controller", {"torch_threads": threads, "latency": latency,
                                                      "throughput": throughput})
-    print_table(f"ACT latency, batch 1, 4 views of 256x256 ({threads} torch threads)",
-                [(r["model"], r["variant"], f"{r['ms']:.1f}", f"{r['median_ms']:.1f}", f"{r['hz']:.1f}",
-                  f"{r['speedup']:.2f}x")
-                 if "ms" in r else (r["model"], r["variant"], "failed", "-", "-", r["error"][:60]) for r in latency],
-                ("model", "variant", "best ms", "median ms", "Hz (best)", "vs the model's baseline"))
+    print_table(f"ACT latency, batch 1, 4 views ({threads} torch threads)",
+                [(r["model"], str(r["view_size"]), r["variant"], f"{r['ms']:.1f}", f"{r['median_ms']:.1f}",
+                  f"{r['hz']:.1f}", f"{r['speedup']:.2f}x")
+                 if "ms" in r else (r["model"], str(r["view_size"]), r["variant"], "failed", "-", "-", r["error"][:60])
+                 for r in latency],
+                ("model", "view px", "variant", "best ms", "median ms", "Hz (best)", "vs the model's baseline"))
     print_table(f"training samples/s (batch {cfg.controller_batch_size}, augmentations on)",
                 [(r["profile"], str(r["view_size"]), f"{r['loader_1w']:.1f}", f"{r['loader_2w']:.1f}",
                   f"{r['train_step']:.2f}", f"{r['loader_2w_over_step']:.1f}x") for r in throughput],
