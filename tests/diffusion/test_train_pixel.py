@@ -82,6 +82,20 @@ def test_agent_draws_untiled_views_deterministically(trained: Path, pairs_root: 
 
 
 @pytest.mark.slow
+def test_compiled_agent_draws_what_the_eager_agent_draws(trained: Path, pairs_root: Path) -> None:
+    """``diffusion.compile`` / ``DiffusionAgent.load(compile=True)``: torch.compile (inductor) of the denoiser."""
+    store = EpisodeStore(pairs_root / "diffusion")
+    with store.open(store.keys()[0]) as r:
+        obs, goal = r["observation"][0], r.meta["goal"]
+    eager = DiffusionAgent.load(trained).draw_targets(obs, goal, steps=2, seed=3)
+    compiled = DiffusionAgent.load(trained, compile=True)
+    assert isinstance(compiled.backend.unet, torch._dynamo.eval_frame.OptimizedModule)
+    views = compiled.draw_targets(obs, goal, steps=2, seed=3)
+    # same sampler noise; fused kernels may round differently, so allow a grey level or two
+    assert np.abs(views.astype(int) - eager.astype(int)).max() <= 2
+
+
+@pytest.mark.slow
 def test_susie_target_trains_on_the_susie_store_in_bf16_with_accumulation(pairs_root: Path, tmp_path: Path) -> None:
     assert train(pairs_root, tmp_path / "susie", "trainer.max_steps=2", "diffusion.target=susie",
                  "trainer.precision=bf16-mixed", "trainer.accumulate_grad_batches=2") == 0
