@@ -140,3 +140,7 @@ def test_config_changes_ignore_settings_that_do_not_change_what_is_learned() -> 
     assert config_changes(saved, current) == []
     assert config_changes(saved, {**current, "lr": 0.1}) == ["lr"]
     assert config_changes(saved, {**current, "batch": 8}) == ["batch"]
+    # an option added to the code since: unchanged at its default (old behaviour), a change otherwise
+    assert config_changes(saved, {**current, "batch": 8}, defaults={"batch": 8}) == []
+    assert config_changes(saved, {**current, "batch": 4}, defaults={"batch": 8}) == ["batch"]
+    assert config_changes(saved, {**current, "out_dir": "moved/elsewhere"}) == []

@@ -69,7 +69,7 @@ def run(cfg: TrainControllerConfig) -> int:
     run_cfg = copy.deepcopy(cfg)
     run_cfg.controller = c
     result = fit(module, train_set, val_set, cfg.trainer, cfg.out_dir, stage="controller",
-                 run_config=to_dict(run_cfg))
+                 run_config=to_dict(run_cfg), run_defaults=to_dict(type(cfg)()))
     loss = result.metrics.get("train/loss", float("nan"))
     log.info(f"train controller: step {result.global_step}, train/loss {loss:.4g}; checkpoint "
              f"{result.last_checkpoint} (load with genima.control.policy.Controller.load('{cfg.out_dir}'))")

@@ -44,7 +44,7 @@ def run(cfg: TrainDiffusionConfig) -> int:
              f"{len(train_set)} training frames, {len(val_set) if val_set else 0} held-out frames for validation, "
              f"{sum(p.numel() for p in module.backend.trainable_parameters()) / 1e6:.2f} M trained parameters")
     result = fit(module, train_set, val_set, cfg.trainer, Path(cfg.out_dir), stage="diffusion",
-                 run_config=to_dict(cfg))
+                 run_config=to_dict(cfg), run_defaults=to_dict(type(cfg)()))
     log.info(f"train diffusion: step {result.global_step}, checkpoint {result.last_checkpoint}, "
              f"metrics in {Path(cfg.out_dir) / 'metrics.json'}")
     return 0

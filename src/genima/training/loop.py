@@ -112,7 +112,7 @@ def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dic
 RESUMABLE_CHANGES = ("trainer.max_steps", "trainer.resume", "trainer.tracking", "trainer.num_workers",
                      "trainer.devices", "trainer.num_nodes", "trainer.strategy", "trainer.accelerator",
                      "trainer.cpu_threads", "trainer.checkpoint_every_n_steps", "trainer.keep_last_checkpoints",
-                     "trainer.log_every_n_steps", "trainer.max_nonfinite_in_a_row")
+                     "trainer.log_every_n_steps", "trainer.max_nonfinite_in_a_row", "out_dir")
 
 
 def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
@@ -124,16 +124,21 @@ def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def config_changes(saved: dict[str, Any], current: dict[str, Any]) -> list[str]:
+def config_changes(saved: dict[str, Any], current: dict[str, Any],
+                   defaults: dict[str, Any] | None = None) -> list[str]:
     """Keys whose values differ between the config a checkpoint was trained with and the current one,
-    ignoring those a resume may change."""
+    ignoring those a resume may change. A key the saved config lacks (an option added to genima since) counts
+    as unchanged when the current value is that option's default, which reproduces the old behaviour."""
     a, b = _flatten(saved), _flatten(current)
+    d = _flatten(defaults) if defaults is not None else {}
     keys = sorted(set(a) | set(b))
-    return [k for k in keys if a.get(k) != b.get(k) and not any(k == r or k.startswith(r + ".")
-                                                                  for r in RESUMABLE_CHANGES)]
+    return [k for k in keys if a.get(k) != b.get(k)
+            and not (k not in a and k in d and d[k] == b.get(k))
+            and not any(k == r or k.startswith(r + ".") for r in RESUMABLE_CHANGES)]
 
 
-def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str) -> Path | None:
+def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str,
+                       defaults: dict[str, Any] | None = None) -> Path | None:
     """``last.ckpt`` when it was trained with the same config; otherwise the stale checkpoints are moved aside
     (``checkpoints.stale-N``) so that a changed experiment (e.g. under ``dvc exp run``) starts fresh."""
     from omegaconf import OmegaConf
@@ -143,7 +148,7 @@ def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str) ->
         return None
     saved_path = out_dir / "config.yaml"
     saved = OmegaConf.to_container(OmegaConf.load(saved_path)) if saved_path.is_file() else {}
-    changed = config_changes(saved, run_config)  # type: ignore[arg-type]
+    changed = config_changes(saved, run_config, defaults)  # type: ignore[arg-type]
     if not changed:
         return last
     n = 0
@@ -158,8 +163,9 @@ def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str) ->
 
 def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, cfg: TrainerConfig,
         out_dir: str | Path, stage: str, run_config: dict[str, Any], collate_fn: Any = None,
-        extra_callbacks: list[Any] | None = None) -> FitResult:
-    """Train ``module`` for ``cfg.max_steps`` optimizer steps, resuming from ``out_dir`` when possible."""
+        extra_callbacks: list[Any] | None = None, run_defaults: dict[str, Any] | None = None) -> FitResult:
+    """Train ``module`` for ``cfg.max_steps`` optimizer steps, resuming from ``out_dir`` when possible
+    (``run_defaults``: the defaults of ``run_config``'s schema, see :func:`config_changes`)."""
     from omegaconf import OmegaConf
 
     out_dir = Path(out_dir)
@@ -167,7 +173,7 @@ def fit(module: L.LightningModule, train_set: Dataset, val_set: Dataset | None, 
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     if cfg.cpu_threads:
         torch.set_num_threads(cfg.cpu_threads)
-    resume = _resume_checkpoint(out_dir, run_config, stage) if cfg.resume else None
+    resume = _resume_checkpoint(out_dir, run_config, stage, run_defaults) if cfg.resume else None
     write_text(out_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(run_config)))
     module.max_nonfinite_in_a_row = cfg.max_nonfinite_in_a_row
     data = StepDataModule(train_set, val_set, cfg, collate_fn)
