@@ -74,7 +74,7 @@ class GenimaConfig:
     train_controller: TrainControllerConfig = field(default_factory=TrainControllerConfig)
     #: the paper's ACT baseline: the same controller on raw RGB (``genima train controller --section
     #: train_act_baseline``), with its own training budget
-    train_act_baseline: TrainControllerConfig = field(default_factory=lambda: _act_baseline())
+    train_act_baseline: TrainControllerConfig = field(default_factory=_act_baseline)
     eval: EvalConfig = field(default_factory=EvalConfig)
     eval_targets: EvalTargetsConfig = field(default_factory=EvalTargetsConfig)
     report: ReportConfig = field(default_factory=ReportConfig)

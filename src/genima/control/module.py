@@ -20,7 +20,7 @@ from genima.constants import ACTION_DIM, VIEW_ORDER
 from genima.control.act import ACTPolicy
 from genima.control.config import ControllerConfig
 from genima.control.diffusion_policy import DiffusionPolicy
-from genima.training import guard_loss
+from genima.training import guard_loss, lr_schedule
 
 META_KEY = "genima_controller"
 META_FORMAT = 1
@@ -63,15 +63,9 @@ class ControllerModule(L.LightningModule):
                      batch_size=bs)
 
     def configure_optimizers(self) -> dict[str, Any]:
-        """AdamW with ``optim.lr_schedule`` over the trainer's ``max_steps`` (diffusers' schedules)."""
-        from diffusers.optimization import get_scheduler
-
+        """AdamW with ``optim.lr_schedule`` over the trainer's ``max_steps``."""
         o = self.cfg.optim
-        optimizer = self.build_optimizer()
-        name = "constant_with_warmup" if o.lr_schedule == "constant" else o.lr_schedule
-        schedule = get_scheduler(name, optimizer, num_warmup_steps=o.warmup_steps,
-                                 num_training_steps=max(int(self.trainer.max_steps), 1))
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
+        return lr_schedule(self.build_optimizer(), o.lr_schedule, o.warmup_steps, self.trainer.max_steps)
 
     def build_optimizer(self) -> torch.optim.Optimizer:
         """AdamW; the ResNet trunk may have its own learning rate (paper: both 1e-5), FiLM layers do not."""

@@ -19,7 +19,6 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from diffusers.optimization import get_scheduler
 from diffusers.training_utils import EMAModel
 from PIL import Image
 
@@ -29,7 +28,7 @@ from genima.diffusion.config import TrainDiffusionConfig
 from genima.diffusion.metrics import TargetAccuracy, scalar_metrics
 from genima.diffusion.segmentation import palette
 from genima.fileio import write_bytes, write_json
-from genima.training import guard_loss
+from genima.training import guard_loss, lr_schedule
 
 AGENT_FILE = "genima_diffusion.json"
 
@@ -63,10 +62,7 @@ class DiffusionModule(L.LightningModule):
         o = self.cfg.optim
         optimizer = torch.optim.AdamW(self.backend.trainable_parameters(), lr=o.lr, weight_decay=o.weight_decay,
                                       betas=tuple(o.betas))
-        name = "constant_with_warmup" if o.lr_schedule == "constant" else o.lr_schedule
-        schedule = get_scheduler(name, optimizer, num_warmup_steps=o.warmup_steps,
-                                 num_training_steps=self.cfg.trainer.max_steps)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
+        return lr_schedule(optimizer, o.lr_schedule, o.warmup_steps, self.cfg.trainer.max_steps)
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor | None:
         loss = guard_loss(self, self.backend.training_loss(batch))

@@ -15,7 +15,7 @@ _EXPORTS = {
     "resolve_checkpoint": "genima.training.checkpointing",
     "TrackingConfig": "genima.training.config", "TrainerConfig": "genima.training.config",
     "FitResult": "genima.training.loop", "fit": "genima.training.loop",
-    "StepSampler": "genima.training.sampling",
+    "StepSampler": "genima.training.sampling", "lr_schedule": "genima.training.schedule",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -107,7 +107,6 @@ def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dic
     )
 
 
-#: config keys that may change between a run and its resume (training longer, resuming or not, tracking)
 #: Keys a resume may change: where and how fast the run goes, how often it saves and logs; not what it learns.
 RESUMABLE_CHANGES = ("trainer.max_steps", "trainer.resume", "trainer.tracking", "trainer.num_workers",
                      "trainer.devices", "trainer.num_nodes", "trainer.strategy", "trainer.accelerator",
