@@ -24,6 +24,9 @@ class BenchConfig:
                                                   help="ACT sizes timed: paper (configs/paper.yaml), cpu (params.yaml)")
     controller_latency_sizes: list[int] = value([256], help="view sizes timed (paper: 256; the CPU profile trains "
                                                             "on 64)")
+    controller_latency_resize_to: list[int] = value([64, 128], help="also time the CPU-profile ACT built for these "
+                                                    "view sizes, fed the timed views resized in the call (the "
+                                                    "agents' path)")
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")

@@ -5,7 +5,9 @@
    decoder layers, FF 2048) and the CPU profile's ACT (width 16, hidden 64, 2 / 2 layers, FF 256)
    (``controller_latency_models``).
    Baseline: fp32 with one backbone call per view (the original ACT's loop over cameras). Variants: the 4 views
-   batched through the backbone in one call, bf16 autocast, channels_last, torch.compile.
+   batched through the backbone in one call, bf16 autocast, channels_last, torch.compile; and the CPU profile's
+   ACT built for smaller views (``controller_latency_resize_to``, 64 = its training size) fed the same 256-px
+   views, resized inside the timed call as the agents do.
 2. Samples/s of the training data loader with the paper's augmentations (256 px, 4 views) for 1 and 2 worker
    processes, against samples/s of a training step (forward + backward + AdamW) of the same model, at the
    paper's and at the tiny profile's sizes.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -97,37 +100,59 @@ def _latency_variants(model: str, compile_too: bool) -> list[tuple[str, dict[str
     return variants
 
 
+def _resized_variant(size: int, model_size: int, compile_too: bool) -> tuple[str, dict[str, Any]]:
+    """A model built for ``model_size``-px views, fed ``size``-px views resized inside the timed call with
+    :func:`genima.targets.tiling.resize_views`: the agents' path (``genima`` resizes the drawn views, ``act`` the
+    observation, to the controller's trained size)."""
+    opts: dict[str, Any] = {"precision": "fp32", "channels_last": True, "compile": compile_too}
+    name = (f"{model_size}-px model, {size}-px views resized in the call, batched + channels_last"
+            + (" + torch.compile" if compile_too else ""))
+    return name, opts
+
+
 def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
     """Every variant of every model is built and warmed up first, then timed in interleaved rounds (one call of
     each per round), so that load changes on a shared machine hit all alike; min and median per variant. The
-    ratio column is against the same model's baseline."""
+    ratio column is against the same model's baseline (its native-size, per-view fp32 call)."""
+    from genima.targets.tiling import resize_views
+
     rows: list[dict[str, Any]] = []
-    ready: list[tuple[dict[str, Any], Controller, np.ndarray, np.ndarray]] = []
+    ready: list[tuple[dict[str, Any], Callable[[], Any]]] = []
     for model, size in ((m, s) for m in cfg.controller_latency_models for s in cfg.controller_latency_sizes):
         model_cfg = latency_model_config(model)
         views, joints = _inputs(size)
-        for name, opts, batched in _latency_variants(model, cfg.controller_compile):
+        builds = [(name, opts, batched, size)
+                  for name, opts, batched in _latency_variants(model, cfg.controller_compile)]
+        builds += [(*_resized_variant(size, r, cfg.controller_compile), True, r)
+                   for r in cfg.controller_latency_resize_to if r < size and model == "cpu"]
+        for name, opts, batched, model_size in builds:
             log.info(f"bench controller: latency, building and warming up: {model} at {size} px, {name}")
-            row: dict[str, Any] = {"model": model, "view_size": size, "variant": name, "times": []}
+            row: dict[str, Any] = {"model": model, "view_size": size, "model_view_size": model_size, "variant": name,
+                                   "times": []}
             rows.append(row)
-            c = _controller(model_cfg, size)
+            c = _controller(model_cfg, model_size)
             c.policy.vision.batch_views = batched
+
+            def call(c: Controller = c, views: np.ndarray = views, joints: np.ndarray = joints,
+                     model_size: int = model_size, resize: bool = model_size != size) -> Any:
+                return c.predict(resize_views(views, model_size) if resize else views, joints, 1.0, GOAL)
+
             try:
                 c.optimize(**opts)
                 for _ in range(3):
-                    c.predict(views, joints, 1.0, GOAL)
+                    call()
             except Exception as exc:  # e.g. torch.compile without a working compiler
                 log.info(f"bench controller: {name} failed: {exc}")
                 row["error"] = str(exc).splitlines()[0][:200]
                 continue
-            ready.append((row, c, views, joints))
+            ready.append((row, call))
     for i in range(cfg.controller_iters):
         log.info(f"bench controller: latency round {i + 1}/{cfg.controller_iters}")
-        for row, c, views, joints in ready:
+        for row, call in ready:
             t0 = time.perf_counter()
-            c.predict(views, joints, 1.0, GOAL)
+            call()
             row["times"].append(time.perf_counter() - t0)
-        log.info("  " + ", ".join(f"{r['times'][-1] * 1e3:.0f} ms" for r, *_ in ready))
+        log.info("  " + ", ".join(f"{r['times'][-1] * 1e3:.0f} ms" for r, _ in ready))
     for row in rows:
         if row["times"]:
             row["ms"] = min(row["times"]) * 1e3

@@ -5,8 +5,11 @@ Each of elastic (alpha 80, sigma 10), colour jitter (0.2, 0.2, 0.1, 0.05) and ra
 is applied with probability ``p`` (0.5); Gaussian noise (std 5/255) always. Every view draws its own random
 parameters (the cameras are independent). Input and output: float images (V, 3, H, W) in [0, 1].
 
-The elastic alpha and sigma are pixels at the paper's 256-px views; for other view sizes both are scaled by
-``size / 256`` so the distortion is the same relative to the image (and the blur kernel fits small images).
+The elastic alpha and sigma and the crop padding are pixels at the paper's 256-px views. Other view sizes get
+the same distortion *relative to the image* (:func:`geometry_at`): the crop padding and the elastic sigma scale
+with ``size / 256``, the elastic alpha with its square (a displacement in pixels is proportional to
+``alpha / sigma``). Keeping them in pixels would shift 64-px spheres four times as far relative to the image
+(a 4-px crop is ±6 % of a 64-px view, several centimetres at the target), which the controller must read.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ from torchvision.transforms.v2.functional._misc import _get_gaussian_kernel1d
 
 from genima.control.config import AugmentConfig
 
-#: view size (pixels) at which the elastic alpha and sigma of the config apply (the paper's views)
-ELASTIC_REFERENCE_SIZE = 256
+#: view size (pixels) at which the config's elastic alpha and sigma and crop padding apply (the paper's views)
+REFERENCE_SIZE = 256
 
 
 class SeparableElasticTransform(v2.ElasticTransform):
@@ -51,19 +54,25 @@ class SeparableElasticTransform(v2.ElasticTransform):
         return {"displacement": torch.concat([dx, dy], 1).permute([0, 2, 3, 1])}
 
 
+def geometry_at(cfg: AugmentConfig, size: int) -> tuple[float, float, int]:
+    """(elastic alpha, elastic sigma, crop padding) for ``size``-px views: the config's 256-px values scaled so
+    that the distortion is the same fraction of the image (module docstring)."""
+    scale = size / REFERENCE_SIZE
+    return cfg.elastic_alpha * scale**2, cfg.elastic_sigma * scale, round(cfg.crop_padding * scale)
+
+
 def build_augment(cfg: AugmentConfig, size: int) -> v2.Transform | None:
     """The per-view transform for ``size`` x ``size`` float images, or None when disabled."""
     if not cfg.enabled:
         return None
+    alpha, sigma, padding = geometry_at(cfg, size)
     steps: list[v2.Transform] = []
-    if cfg.elastic_alpha > 0:
-        scale = size / ELASTIC_REFERENCE_SIZE
-        elastic = SeparableElasticTransform(alpha=cfg.elastic_alpha * scale, sigma=cfg.elastic_sigma * scale)
-        steps.append(v2.RandomApply([elastic], p=cfg.p))
+    if alpha > 0:
+        steps.append(v2.RandomApply([SeparableElasticTransform(alpha=alpha, sigma=sigma)], p=cfg.p))
     if any((cfg.brightness, cfg.contrast, cfg.saturation, cfg.hue)):
         steps.append(v2.RandomApply([v2.ColorJitter(cfg.brightness, cfg.contrast, cfg.saturation, cfg.hue)], p=cfg.p))
-    if cfg.crop_padding > 0:
-        steps.append(v2.RandomApply([v2.RandomCrop(size, padding=cfg.crop_padding)], p=cfg.p))
+    if padding > 0:
+        steps.append(v2.RandomApply([v2.RandomCrop(size, padding=padding)], p=cfg.p))
     if cfg.noise_std > 0:
         steps.append(v2.GaussianNoise(mean=0.0, sigma=cfg.noise_std, clip=True))
     return v2.Compose(steps)

@@ -61,6 +61,10 @@ class ActConfig:
     proprio_noise_std: float = value(0.0, ge=0.0, help="training only: Gaussian noise (rad) on the joint-state input,"
                                                        " targets unchanged, so the chunk must come from the views "
                                                        "(ours; DART-like, against copying the state)")
+    proprio_noise_targets: str = choice("unchanged", "unchanged", "converge",
+                                        help="converge: shift the chunk's joint targets by the same noise, fading "
+                                             "linearly to none at the chunk's last step: the chunk starts from the "
+                                             "perturbed state and ends where the views' spheres are (ours)")
     keypoint_tokens: bool = value(False, help="add one token per view of spatial-softmax keypoints of the image "
                                               "features (ours; Levine et al. 2016): sub-cell sphere positions")
 
@@ -86,13 +90,13 @@ class AugmentConfig:
 
     enabled: bool = True
     p: float = value(0.5, ge=0.0, le=1.0, help="probability of each of elastic, colour jitter, random crop")
-    elastic_alpha: float = value(80.0, ge=0.0)
-    elastic_sigma: float = value(10.0, gt=0.0)
+    elastic_alpha: float = value(80.0, ge=0.0, help="pixels at 256-px views; scaled to the view size (augment.py)")
+    elastic_sigma: float = value(10.0, gt=0.0, help="pixels at 256-px views; scaled to the view size")
     brightness: float = value(0.2, ge=0.0)
     contrast: float = value(0.2, ge=0.0)
     saturation: float = value(0.1, ge=0.0)
     hue: float = value(0.05, ge=0.0, le=0.5)
-    crop_padding: int = value(4, ge=0)
+    crop_padding: int = value(4, ge=0, help="pixels at 256-px views (paper: 4); scaled to the view size, 1 at 64 px")
     noise_std: float = value(5.0 / 255.0, ge=0.0, help="Gaussian noise, always applied")
 
 
