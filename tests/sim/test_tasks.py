@@ -64,3 +64,16 @@ def test_expert_succeeds(envs, name):
     lag = np.abs(ep.joint_positions[1:] - ep.actions[:-1, :7]).max(axis=1)
     assert np.median(lag) < 0.08
     np.testing.assert_allclose(ep.joint_positions[-1], ep.actions[-1, :7], atol=0.03)
+
+
+@pytest.mark.parametrize("name", ["push_button", "press_switch", "turn_on_lamp"])
+def test_press_experts_choose_the_same_half_turn_in_every_episode(envs, name):
+    """The gripper is symmetric under a half turn; choosing the half turn per episode flipped the wrist roll by
+    pi between episodes (a bimodal demonstration set). The pose range spans +-0.6 rad of yaw, so one half turn
+    keeps every episode's final wrist roll within ~1.2 rad of the others; a flip would be ~pi away."""
+    env = envs(name)
+    rolls = []
+    for seed in range(12):
+        env.reset(seed=seed)
+        rolls.append(env.expert_plan().joints[-1, 6])
+    assert np.ptp(rolls) < 1.6, np.round(np.sort(rolls), 2)
