@@ -73,10 +73,12 @@ def test_inference_uses_zero_latent_and_is_deterministic(act, controller_store):
     torch.testing.assert_close(a, c, rtol=0, atol=0)
 
 
-@pytest.mark.parametrize(("last_stride", "keypoints", "tokens_per_view"), [(2, False, 1), (1, False, 4), (1, True, 5)])
-def test_finer_image_tokens_and_keypoint_tokens(controller_store, last_stride, keypoints, tokens_per_view):
+@pytest.mark.parametrize(("last_stride", "keypoints", "layer", "tokens_per_view"),
+                         [(2, False, "layer4", 1), (1, False, "layer4", 4), (1, True, "layer4", 5),
+                          (2, True, "layer2", 2)])
+def test_finer_image_tokens_and_keypoint_tokens(controller_store, last_stride, keypoints, layer, tokens_per_view):
     cfg = tiny_controller_config("act")
-    cfg.vision.last_stride, cfg.act.keypoint_tokens = last_stride, keypoints
+    cfg.vision.last_stride, cfg.act.keypoint_tokens, cfg.act.keypoint_layer = last_stride, keypoints, layer
     policy = ACTPolicy(cfg, compute_stats(controller_store, controller_store.keys()), 32, len(VIEW_ORDER))
     batch = tiny_batch(controller_store, cfg)
     tokens = policy._image_tokens(batch["views"], batch["language"])
@@ -84,6 +86,8 @@ def test_finer_image_tokens_and_keypoint_tokens(controller_store, last_stride, k
     policy.loss(batch)["loss"].backward()
     if keypoints:  # the keypoint path is trained
         assert policy.keypoint_proj.weight.grad.abs().sum() > 0 and policy.keypoints.log_temperature.grad != 0
+        if layer != "layer4":  # from the finer stage's own 1x1 conv
+            assert policy.keypoint_conv.weight.grad.abs().sum() > 0
 
 
 def test_spatial_softmax_finds_a_bright_spot():

@@ -32,3 +32,19 @@ def test_multi_view_encoder_is_one_backbone_call_over_all_views():
     assert out.shape == (2, 4, 64, 1, 1)
     single = enc.backbone(views[1, 2:3], cond[1:2])
     torch.testing.assert_close(out[1, 2], single[0], rtol=1e-4, atol=1e-5)
+
+
+def test_stage_features_are_the_backbone_stages_of_every_view():
+    torch.manual_seed(0)
+    enc = MultiViewEncoder(8, width=8).eval()
+    views, cond = torch.rand(2, 4, 3, 64, 64), torch.rand(2, 8)
+    with torch.no_grad():
+        batched = enc.features(views, cond, ("layer2", "layer4"))
+        enc.batch_views = False
+        looped = enc.features(views, cond, ("layer2", "layer4"))
+        final = enc(views, cond)
+    assert batched["layer2"].shape == (2, 4, 16, 8, 8) and batched["layer4"].shape == (2, 4, 64, 2, 2)
+    assert enc.backbone.stage_channels("layer2") == 16
+    for name in ("layer2", "layer4"):
+        torch.testing.assert_close(batched[name], looped[name], rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(final, looped["layer4"])

@@ -4,7 +4,8 @@ Overview"; official-implementation-notes.md).
 * Vision: one ResNet-18 for all views (:mod:`genima.control.vision`), FiLM on layers 2-4 from the goal
   embedding; each view's layer-4 map becomes tokens (1x1 projection, 2-D sine positions + a learned view
   embedding). Option (ours, ``act.keypoint_tokens``): one more token per view from the spatial-softmax
-  keypoints of the projected map, so sphere positions finer than a token's cell reach the transformer.
+  keypoints of the projected map, or (``act.keypoint_layer``) of 1x1-conv maps of an earlier, finer stage, so
+  sphere positions finer than a token's cell reach the transformer.
 * Tokens of the transformer encoder: [style latent z, proprioception, language, image tokens...]; the
   proprioception (7 joints + gripper) goes through Linear-Dropout(0.3)-Linear.
 * CVAE encoder (training only): [CLS, proprioception, action chunk] -> mean and log-variance of z (32-d);
@@ -92,7 +93,11 @@ class ACTPolicy(nn.Module):
         self.input_proj = nn.Conv2d(self.vision.out_channels, hidden, kernel_size=1)
         if a.keypoint_tokens:
             self.keypoints = SpatialSoftmax()
-            self.keypoint_proj = nn.Linear(2 * hidden, hidden)
+            channels = hidden
+            if a.keypoint_layer != "layer4":
+                channels = a.keypoint_channels
+                self.keypoint_conv = nn.Conv2d(self.vision.backbone.stage_channels(a.keypoint_layer), channels, 1)
+            self.keypoint_proj = nn.Linear(2 * channels, hidden)
         self.view_embed = nn.Embedding(num_views, hidden)
         self.proprio = nn.Sequential(nn.Linear(ACTION_DIM, hidden), nn.Dropout(a.proprio_dropout),
                                      nn.Linear(hidden, hidden))
@@ -127,15 +132,19 @@ class ACTPolicy(nn.Module):
         return mu, logvar
 
     def _image_tokens(self, views: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
-        feats = self.vision(views, language)  # (B, V, C, h, w)
+        a = self.cfg.act
+        early = a.keypoint_layer if a.keypoint_tokens and a.keypoint_layer != "layer4" else None
+        stages = self.vision.features(views, language, ("layer4", early) if early else ("layer4",))
+        feats = stages["layer4"]  # (B, V, C, h, w)
         B, V, _C, h, w = feats.shape
         maps = self.input_proj(feats.flatten(0, 1))  # (B*V, hidden, h, w)
         tokens = maps.flatten(2).transpose(1, 2).reshape(B, V, h * w, -1)
         pos = sine_positions_2d(h, w, tokens.shape[-1], tokens.device).to(tokens.dtype)
         view = self.view_embed.weight[None, :V, None].to(tokens.dtype)
         tokens = tokens + pos[None, None] + view
-        if self.cfg.act.keypoint_tokens:  # one more token per view: where each channel's evidence is
-            keypoint = self.keypoint_proj(self.keypoints(maps).reshape(B, V, -1)) + view[:, :, 0]
+        if a.keypoint_tokens:  # one more token per view: where each channel's evidence is
+            source = maps if early is None else self.keypoint_conv(stages[early].flatten(0, 1))
+            keypoint = self.keypoint_proj(self.keypoints(source).reshape(B, V, -1)) + view[:, :, 0]
             tokens = torch.cat([tokens, keypoint[:, :, None]], dim=2)
         return tokens.reshape(B, -1, tokens.shape[-1])
 

@@ -67,6 +67,11 @@ class ActConfig:
                                              "perturbed state and ends where the views' spheres are (ours)")
     keypoint_tokens: bool = value(False, help="add one token per view of spatial-softmax keypoints of the image "
                                               "features (ours; Levine et al. 2016): sub-cell sphere positions")
+    keypoint_layer: str = choice("layer4", "layer4", "layer3", "layer2", "layer1",
+                                 help="ResNet stage the keypoints come from; layer4: its projected map (2x2 cells "
+                                      "at 64 px), earlier stages: a 1x1 conv to keypoint_channels maps of their "
+                                      "finer grid (8x8 at layer2)")
+    keypoint_channels: int = value(32, ge=1, help="keypoint maps of an earlier stage (keypoint_layer != layer4)")
 
 
 @dataclass

@@ -108,13 +108,21 @@ class FilmResNet18(nn.Module):
         if missing or unexpected:
             raise BackboneError(f"ImageNet ResNet-18 weights do not fit: missing {missing}, unexpected {unexpected}")
 
-    def forward(self, images: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+    def features(self, images: torch.Tensor, cond: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Every stage's output, ``{"layer1": (N, width, H/4, W/4), ..., "layer4": ...}`` (FiLM applied)."""
         x = (images - self.mean.to(images.dtype)) / self.std.to(images.dtype)
         x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
-        x = self.layer1(x)
+        out = {"layer1": self.layer1(x)}
+        x = out["layer1"]
         for name in FILM_LAYERS:
-            x = self.film[name](getattr(self, name)(x), cond)
-        return x
+            x = out[name] = self.film[name](getattr(self, name)(x), cond)
+        return out
+
+    def forward(self, images: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        return self.features(images, cond)["layer4"]
+
+    def stage_channels(self, layer: str) -> int:
+        return {"layer1": 1, "layer2": 2, "layer3": 4, "layer4": 8}[layer] * self.conv1.out_channels
 
 
 class MultiViewEncoder(nn.Module):
@@ -128,15 +136,21 @@ class MultiViewEncoder(nn.Module):
         #: False runs one backbone call per view (the original ACT's loop over cameras; kept for the benchmark)
         self.batch_views = True
 
-    def forward(self, views: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+    def features(self, views: torch.Tensor, cond: torch.Tensor,
+                 layers: tuple[str, ...] = ("layer4",)) -> dict[str, torch.Tensor]:
+        """``{layer: (B, V, C, h, w)}`` for the ResNet stages asked for."""
         B, V = views.shape[:2]
         channels_last = self.backbone.conv1.weight.is_contiguous(memory_format=torch.channels_last)
         fmt = torch.channels_last if channels_last else torch.contiguous_format
         if not self.batch_views:
-            return torch.stack([self.backbone(views[:, v].contiguous(memory_format=fmt), cond) for v in range(V)], 1)
+            per_view = [self.backbone.features(views[:, v].contiguous(memory_format=fmt), cond) for v in range(V)]
+            return {name: torch.stack([f[name] for f in per_view], 1) for name in layers}
         flat = views.flatten(0, 1).contiguous(memory_format=fmt)
-        feats = self.backbone(flat, cond.repeat_interleave(V, dim=0))
-        return feats.reshape(B, V, *feats.shape[1:])
+        feats = self.backbone.features(flat, cond.repeat_interleave(V, dim=0))
+        return {name: feats[name].reshape(B, V, *feats[name].shape[1:]) for name in layers}
+
+    def forward(self, views: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        return self.features(views, cond)["layer4"]
 
 
 class SpatialSoftmax(nn.Module):
