@@ -27,6 +27,8 @@ class BenchConfig:
     controller_latency_resize_to: list[int] = value([64, 128], help="also time the CPU-profile ACT built for these "
                                                     "view sizes, fed the timed views resized in the call (the "
                                                     "agents' path)")
+    controller_latency_checkpoint: str = value("", help="also time this trained controller (a checkpoint or run "
+                                                        "folder), fed the timed views resized to its view size")
     controller_compile: bool = True  # also measure torch.compile (slow to compile on 2 cores)
     controller_loader_batches: int = value(8, ge=1, help="timed batches per loader setting")
     controller_batch_size: int = value(8, ge=1, help="batch of the loader and training-step measurements")

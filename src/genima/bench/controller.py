@@ -7,7 +7,8 @@
    Baseline: fp32 with one backbone call per view (the original ACT's loop over cameras). Variants: the 4 views
    batched through the backbone in one call, bf16 autocast, channels_last, torch.compile; and the CPU profile's
    ACT built for smaller views (``controller_latency_resize_to``, 64 = its training size) fed the same 256-px
-   views, resized inside the timed call as the agents do.
+   views, resized inside the timed call as the agents do; and a trained checkpoint fed the same way
+   (``controller_latency_checkpoint``).
 2. Samples/s of the training data loader with the paper's augmentations (256 px, 4 views) for 1 and 2 worker
    processes, against samples/s of a training step (forward + backward + AdamW) of the same model, at the
    paper's and at the tiny profile's sizes.
@@ -118,19 +119,25 @@ def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
 
     rows: list[dict[str, Any]] = []
     ready: list[tuple[dict[str, Any], Callable[[], Any]]] = []
-    for model, size in ((m, s) for m in cfg.controller_latency_models for s in cfg.controller_latency_sizes):
-        model_cfg = latency_model_config(model)
+    checkpoint = cfg.controller_latency_checkpoint
+    models = [*cfg.controller_latency_models, *(["checkpoint"] if checkpoint else [])]
+    for model, size in ((m, s) for m in models for s in cfg.controller_latency_sizes):
         views, joints = _inputs(size)
-        builds = [(name, opts, batched, size)
-                  for name, opts, batched in _latency_variants(model, cfg.controller_compile)]
-        builds += [(*_resized_variant(size, r, cfg.controller_compile), True, r)
-                   for r in cfg.controller_latency_resize_to if r < size and model == "cpu"]
+        if model == "checkpoint":  # a trained controller, fed the views the way the agents feed it
+            trained_size = Controller.load(checkpoint).view_size
+            builds = [(*_resized_variant(size, trained_size, cfg.controller_compile), True, trained_size)]
+        else:
+            model_cfg = latency_model_config(model)
+            builds = [(name, opts, batched, size)
+                      for name, opts, batched in _latency_variants(model, cfg.controller_compile)]
+            builds += [(*_resized_variant(size, r, cfg.controller_compile), True, r)
+                       for r in cfg.controller_latency_resize_to if r < size and model == "cpu"]
         for name, opts, batched, model_size in builds:
             log.info(f"bench controller: latency, building and warming up: {model} at {size} px, {name}")
             row: dict[str, Any] = {"model": model, "view_size": size, "model_view_size": model_size, "variant": name,
                                    "times": []}
             rows.append(row)
-            c = _controller(model_cfg, model_size)
+            c = Controller.load(checkpoint) if model == "checkpoint" else _controller(model_cfg, model_size)
             c.policy.vision.batch_views = batched
 
             def call(c: Controller = c, views: np.ndarray = views, joints: np.ndarray = joints,
