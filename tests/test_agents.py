@@ -13,19 +13,9 @@ from genima.sim.config import SimConfig
 
 
 def _train_controller(root, inputs: str, folder: str):
-    """A real `genima train controller` run (2 steps) of a tiny ACT on a tiny store of the given inputs."""
-    from control.helpers import make_controller_store, tiny_controller_config
-    from genima.control.config import TrainControllerConfig
-    from genima.control.train import run as train
+    from control.helpers import train_tiny_controller
 
-    make_controller_store(root / "targets" / folder, episodes=2, steps=8, size=32)
-    cfg = TrainControllerConfig(data=str(root / "targets"), out_dir=str(root / f"ckpt_{inputs}"),
-                                controller=tiny_controller_config(chunk_size=4))
-    cfg.controller.inputs = inputs
-    cfg.trainer.max_steps, cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = 2, 4, 1000
-    cfg.trainer.checkpoint_every_n_steps, cfg.trainer.tracking.wandb, cfg.trainer.tracking.local = 1, "disabled", "none"
-    train(cfg)
-    return root / f"ckpt_{inputs}"
+    return train_tiny_controller(root, inputs, folder)
 
 
 @pytest.fixture(scope="module")

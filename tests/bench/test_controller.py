@@ -18,19 +18,11 @@ def test_latency_table_times_native_and_resized_models():
 def test_latency_of_a_trained_checkpoint_fed_larger_views(tmp_path):
     """`controller_latency_checkpoint`: a real 2-step `genima train controller` run on 32-px views, timed on
     64-px views resized to its size inside the call."""
-    from control.helpers import make_controller_store, tiny_controller_config
-    from genima.control.config import TrainControllerConfig
-    from genima.control.train import run as train
+    from control.helpers import train_tiny_controller
 
-    make_controller_store(tmp_path / "targets" / "controller", episodes=2, steps=8, size=32)
-    train_cfg = TrainControllerConfig(data=str(tmp_path / "targets"), out_dir=str(tmp_path / "run"),
-                                      controller=tiny_controller_config(chunk_size=4))
-    t = train_cfg.trainer
-    t.max_steps, t.batch_size, t.val_every_n_steps, t.checkpoint_every_n_steps = 2, 4, 1000, 2
-    t.tracking.wandb, t.tracking.local = "disabled", "none"
-    train(train_cfg)
+    run_dir = train_tiny_controller(tmp_path)
     cfg = BenchConfig(controller_latency_models=[], controller_latency_sizes=[64],
-                      controller_latency_checkpoint=str(tmp_path / "run"), controller_iters=2, controller_compile=False)
+                      controller_latency_checkpoint=str(run_dir), controller_iters=2, controller_compile=False)
     (row,) = latency_table(cfg)
     assert row["model"] == "checkpoint" and row["model_view_size"] == 32 and row["view_size"] == 64
     assert "error" not in row and row["ms"] > 0

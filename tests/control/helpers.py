@@ -62,3 +62,19 @@ def tiny_batch(store: EpisodeStore, cfg: ControllerConfig, lang_dim: int = 32, n
     emb = dict(zip(GOALS, HashedTextEncoder(lang_dim).encode(list(GOALS)), strict=True))
     ds = ControllerDataset(store.root, store.keys(), cfg.chunk_size, emb)
     return torch.utils.data.default_collate([ds[i] for i in range(n)])
+
+
+def train_tiny_controller(root: Path, inputs: str = "genima", folder: str = "controller") -> Path:
+    """A real `genima train controller` run (2 steps) of a tiny ACT on a tiny store of the given inputs;
+    returns its out_dir."""
+    from genima.control.config import TrainControllerConfig
+    from genima.control.train import run as train
+
+    make_controller_store(root / "targets" / folder, episodes=2, steps=8, size=32)
+    cfg = TrainControllerConfig(data=str(root / "targets"), out_dir=str(root / f"ckpt_{inputs}"),
+                                controller=tiny_controller_config(chunk_size=4))
+    cfg.controller.inputs = inputs
+    cfg.trainer.max_steps, cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = 2, 4, 1000
+    cfg.trainer.checkpoint_every_n_steps, cfg.trainer.tracking.wandb, cfg.trainer.tracking.local = 1, "disabled", "none"
+    train(cfg)
+    return root / f"ckpt_{inputs}"
