@@ -120,11 +120,11 @@ def latency_table(cfg: BenchConfig) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     ready: list[tuple[dict[str, Any], Callable[[], Any]]] = []
     checkpoint = cfg.controller_latency_checkpoint
+    trained_size = Controller.load(checkpoint).view_size if checkpoint else 0
     models = [*cfg.controller_latency_models, *(["checkpoint"] if checkpoint else [])]
     for model, size in ((m, s) for m in models for s in cfg.controller_latency_sizes):
         views, joints = _inputs(size)
         if model == "checkpoint":  # a trained controller, fed the views the way the agents feed it
-            trained_size = Controller.load(checkpoint).view_size
             builds = [(*_resized_variant(size, trained_size, cfg.controller_compile), True, trained_size)]
         else:
             model_cfg = latency_model_config(model)
