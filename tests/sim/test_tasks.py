@@ -55,9 +55,10 @@ def test_reset_is_deterministic_per_seed(envs, name):
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_expert_succeeds(envs, name):
     env = envs(name)
-    ep, reason = run_expert_episode(env, 0)
+    # the whole plan (not stopped at success), so that the end of the plan can be checked
+    ep, reason = run_expert_episode(env, 0, stop_at_success=False)
     if ep is None:  # experts are >= 95 %, not 100 %: one retry on the next seed
-        ep, reason2 = run_expert_episode(env, 1)
+        ep, reason2 = run_expert_episode(env, 1, stop_at_success=False)
         assert ep is not None, [reason, reason2]
     assert ep.success and ep.actions.shape == (ep.num_steps, 8)
     # position control tracks the plan: small lag while moving, the last target reached at the end
@@ -77,3 +78,38 @@ def test_press_experts_choose_the_same_half_turn_in_every_episode(envs, name):
         env.reset(seed=seed)
         rolls.append(env.expert_plan().joints[-1, 6])
     assert np.ptp(rolls) < 1.6, np.round(np.sort(rolls), 2)
+
+
+def test_open_drawer_demos_stay_on_one_ik_branch(envs):
+    """Near the wrist singularity (joint 6 ~ pi) the default IK seeds split the rotation between joints 5 and 7,
+    and later between joints 1 and 3, differently per seed: over these seeds the grasp's joint 7 spanned 2.8 rad
+    and the final joint 1 2.2 rad. Seeded from and pulled towards one posture, they vary with the cabinet's
+    pose only."""
+    env = envs("open_drawer")
+    grasp, end = [], []
+    for seed in range(12):
+        env.reset(seed=seed)
+        plan = env.expert_plan()
+        grasp.append(plan.joints[np.argmax(plan.gripper < 0.5)])
+        end.append(plan.joints[-1])
+    grasp, end = np.array(grasp), np.array(end)
+    assert np.ptp(grasp[:, 6]) < 1.5, np.round(grasp[:, 6], 2)
+    assert np.ptp(end[:, 0]) < 1.0 and np.ptp(end[:, 2]) < 1.0, np.round(end[:, [0, 2]], 2)
+
+
+def test_demonstrations_end_where_the_task_succeeds(envs):
+    """By default a demonstration stops at its first successful step (the release and retreat after it are not
+    recorded); the whole plan is still there with ``stop_at_success=False``."""
+    env = envs("push_button")
+    full, _ = run_expert_episode(env, 0, stop_at_success=False)
+    short, _ = run_expert_episode(env, 0)
+    assert short.num_steps < full.num_steps - 10  # the retreat is 1 s = 20 steps
+    np.testing.assert_allclose(short.joint_positions, full.joint_positions[:short.num_steps], atol=1e-9)
+    env.reset(seed=short.seed)
+    for action in short.actions[:-1]:
+        env.step(action)
+    assert env.success()  # the last recorded state is a successful one
+    env.reset(seed=short.seed)
+    for action in short.actions[:-2]:
+        env.step(action)
+    assert not env.success()  # ... and the first

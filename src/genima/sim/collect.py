@@ -38,11 +38,16 @@ def attempt_seed(seed: int, split: str, task: str, index: int, attempt: int) -> 
     return derive_seed(seed, "collect", split, task, index, attempt) % (2**31)
 
 
-def run_expert_episode(env, seed: int) -> tuple[Episode | None, str | None]:
+def run_expert_episode(env, seed: int, stop_at_success: bool = True) -> tuple[Episode | None, str | None]:
     """Reset with ``seed``, execute the expert's plan while recording; (episode, failure reason or None).
 
     Steps recorded: the observation before each action, plus the final observation (its action repeats the
-    last target, i.e. "hold"), so ``link_poses[-1]`` is where the expert ended.
+    last target, i.e. "hold"), so ``link_poses[-1]`` is where the expert ended. With ``stop_at_success`` the
+    recording ends at the first step where the task succeeds, as RLBench's demonstrations end at the waypoint
+    that achieves the task; the expert's release and retreat after it are left out. Evaluation stops at
+    success too, and the retreat is ambiguous from images alone (hovering over a button before pressing it
+    and after look the same, but their targets K steps ahead differ), which a diffusion model drawing
+    targets from one frame can only average.
     """
     from genima.sim.expert import PlanningFailed
 
@@ -72,13 +77,15 @@ def run_expert_episode(env, seed: int) -> tuple[Episode | None, str | None]:
         if info["failure_reason"]:
             return None, info["failure_reason"]
         succeeded = succeeded or info["success"]
-    record(obs, actions[-1])
+        if succeeded and stop_at_success:
+            break
+    record(obs, action)
     if not succeeded:
         return None, "expert did not reach the success condition"
     intrinsics = np.stack([c.K for c in obs["cameras"]])
     episode = Episode(task=env.task.name, variation=env.task.variation, goal=env.goal, seed=seed, success=True,
                       fps=CONTROL_HZ, camera_intrinsics=intrinsics,
-                      extra={"perturbation": env.perturbation},
+                      extra={"perturbation": env.perturbation, "stopped_at_success": stop_at_success},
                       **{k: np.stack(v) for k, v in steps.items()})
     return episode, None
 
@@ -117,7 +124,7 @@ def collect_one(job: tuple[str, int]) -> dict[str, Any]:
     for attempt in range(cfg["max_attempts_factor"]):
         seed = attempt_seed(cfg["seed"], cfg["split"], task, index, attempt)
         start = time.perf_counter()
-        episode, reason = run_expert_episode(env, seed)
+        episode, reason = run_expert_episode(env, seed, cfg["stop_at_success"])
         attempts.append({"seed": seed, "success": episode is not None, "reason": reason,
                          "seconds": round(time.perf_counter() - start, 3)})
         if episode is not None:
@@ -188,7 +195,8 @@ def run(cfg: CollectConfig) -> int:
     if done:
         log.info(f"resuming: {done} episodes already finished, {len(jobs)} to go")
     cfg_dict = {"out_dir": str(out), "seed": cfg.seed, "split": cfg.split,
-                "max_attempts_factor": cfg.max_attempts_factor, "sim": to_dict(cfg.sim)}
+                "max_attempts_factor": cfg.max_attempts_factor, "stop_at_success": cfg.stop_at_success,
+                "sim": to_dict(cfg.sim)}
     bar = progress(desc="collect", total=len(jobs), unit="ep")
     if cfg.workers <= 1 or len(jobs) <= 1:
         _init_worker(cfg_dict)

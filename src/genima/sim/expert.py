@@ -33,6 +33,10 @@ class Waypoint:
     #: Optional Cartesian path ``s in (0, 1] -> (pos, R)`` followed instead of the straight line (e.g. an arc
     #: about a hinge); ``pos``/``R`` should equal ``path(1)``.
     path: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+    #: Optional preferred joint posture (7,): a far target is solved from it and the solution nearest to it
+    #: wins; a Cartesian segment pulls its redundant motion towards it. It keeps every demonstration of a task
+    #: on one IK branch where several are equally good (a wrist near its singularity, see open_drawer).
+    posture: np.ndarray | None = None
 
 
 @dataclass
@@ -77,6 +81,10 @@ def _slerp_R(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
 #: Largest joint change per 50 ms step on a Cartesian path (the Panda's joint speed limit is ~2.2-2.6 rad/s).
 MAX_JOINT_STEP = 0.15
 
+#: Null-space gain towards a waypoint's ``posture`` on Cartesian segments (the default 0.05 pulls towards the
+#: current posture, i.e. only damps drift).
+POSTURE_GAIN = 0.2
+
 #: A posture with the hand pointing forward, a little down (handles on fronts of furniture).
 FORWARD_QPOS = np.array([0.0, 0.35, 0.0, -1.9, 0.0, 2.85, 0.785398])
 
@@ -93,20 +101,25 @@ def _seeds(q: np.ndarray) -> list[np.ndarray]:
     return seeds
 
 
-def _solve_far(ik: TcpIK, pos: np.ndarray, R: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """IK of a far target from several seeds; the solution closest to the ready posture and to ``q`` wins
-    (damped least squares from one seed may land in a wrist-twisted branch)."""
+def _solve_far(ik: TcpIK, pos: np.ndarray, R: np.ndarray, q: np.ndarray,
+               posture: np.ndarray | None = None) -> np.ndarray:
+    """IK of a far target from several seeds (damped least squares from one seed may land in a wrist-twisted
+    branch). Without a ``posture`` the solution closest to the ready posture and to ``q`` wins; with one, it is
+    the first seed and the rest posture, and the solution closest to it wins."""
+    seeds = ([posture] if posture is not None else []) + _seeds(q)
+    rest = robot.HOME_QPOS if posture is None else posture
     best, best_cost = None, np.inf
-    for seed in _seeds(q):
+    for seed in seeds:
         try:
-            sol = ik.solve(pos, R, seed, rest=robot.HOME_QPOS, null_gain=0.1, iters=300)
+            sol = ik.solve(pos, R, seed, rest=rest, null_gain=0.1, iters=300)
         except IKFailed:
             continue
-        cost = np.linalg.norm(sol - robot.HOME_QPOS) + np.linalg.norm(sol - q)
+        cost = (np.linalg.norm(sol - robot.HOME_QPOS) + np.linalg.norm(sol - q) if posture is None
+                else np.linalg.norm(sol - posture))
         if cost < best_cost:
             best, best_cost = sol, cost
     if best is None:
-        raise IKFailed(f"no IK solution from {len(_seeds(q))} seeds for TCP at {np.round(pos, 3).tolist()}")
+        raise IKFailed(f"no IK solution from {len(seeds)} seeds for TCP at {np.round(pos, 3).tolist()}")
     return best
 
 
@@ -129,14 +142,16 @@ def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) ->
                 for s in min_jerk(n):
                     pos, R = wp.path(s) if wp.path is not None else (p0 + s * (wp.pos - p0), _slerp_R(R0, wp.R, s))
                     q_prev = q
-                    q = ik.solve(pos, R, q, rest=q, tol_pos=1e-3, tol_rot=1e-2, accept_pos=6e-3, accept_rot=0.1)
+                    q = ik.solve(pos, R, q, rest=q if wp.posture is None else wp.posture,
+                                 null_gain=0.05 if wp.posture is None else POSTURE_GAIN, tol_pos=1e-3,
+                                 tol_rot=1e-2, accept_pos=6e-3, accept_rot=0.1)
                     jump = float(np.max(np.abs(q - q_prev)))
                     if jump > MAX_JOINT_STEP:  # a wrist flip: the Cartesian path crosses a singularity
                         raise IKFailed(f"joint jump of {jump:.2f} rad in one step (singularity on the path)")
                     joints.append(q.copy())
                     grip.append(wp.gripper)
             else:
-                q_goal = _solve_far(ik, wp.pos, wp.R, q)
+                q_goal = _solve_far(ik, wp.pos, wp.R, q, wp.posture)
                 q0 = q.copy()
                 for s in min_jerk(n):
                     joints.append(q0 + s * (q_goal - q0))

@@ -8,6 +8,7 @@ command is open (1) or closed (0).
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -118,17 +119,24 @@ class Physics:
         mujoco.mj_step(self.model, data, nstep=SUBSTEPS)
         return command
 
-    def rollout_joint_positions(self, actions: np.ndarray) -> np.ndarray:
+    def rollout_joint_positions(self, actions: np.ndarray,
+                                until: Callable[[Physics], bool] | None = None) -> np.ndarray:
         """Joint positions (len(actions)+1, 7): now and after each action executed open loop from the current
         state, simulated on a copy of the state (this one does not change; no rendering). What a demonstration
         of ``actions`` records as ``joint_positions``. Steps after the state turns non-finite repeat the last
-        finite one."""
+        finite one. With ``until`` (e.g. a task's success, called with a view of the copied state) the rollout
+        ends after the first action whose resulting state satisfies it, as a demonstration collected with
+        ``stop_at_success`` does."""
         data = copy.copy(self.data)
+        view = copy.copy(self)
+        view.data = data
         out = [data.qpos[self.arm_qpos].copy()]
         for action in actions:
             self._control_step(data, action[:NUM_JOINTS], float(action[NUM_JOINTS]))
             q = data.qpos[self.arm_qpos]
             out.append(q.copy() if np.all(np.isfinite(q)) else out[-1])
+            if until is not None and until(view):
+                break
         return np.stack(out)
 
     def check_stable(self) -> None:

@@ -20,6 +20,13 @@ OPEN_DISTANCE = 0.15
 CABINET_RGBA = [0.55, 0.38, 0.25, 1]
 FRONT_RGBA = [0.72, 0.55, 0.38, 1]
 HANDLE_RGBA = [0.75, 0.75, 0.78, 1]
+#: The arm's posture at the grasp for the middle of the cabinet's pose range: shoulder and forearm unrotated
+#: (joints 1, 3, 5 at 0). The hand points forward along the forearm, so joint 6 is near its singularity (pi):
+#: joints 5 and 7 (and, once the drawer is out, 1 and 3) can trade rotation freely, and IK from the default
+#: seeds split it differently every episode (grasp joint 5 from -1.8 to +0.4 rad, joint 7 from -0.7 to
+#: +2.1 over 16 seeds) -- demonstrations a controller cannot average. Every IK solve of this task starts from
+#: and is pulled towards this posture instead.
+GRASP_POSTURE = np.array([0.0, 0.7, 0.0, -1.8, 0.0, 3.5, -0.8])
 
 
 @register
@@ -83,11 +90,15 @@ class OpenDrawer(Task):
         approach, R = grasp(30.0)
         _, R_pulled = grasp(60.0)
         pull = 0.20
+        posture = GRASP_POSTURE.copy()
+        if flip:  # the hand turned half a turn about its axis
+            posture[6] += np.pi
         return [
-            Waypoint(handle - 0.12 * approach, R, gripper=1.0, duration=2.0),
-            Waypoint(handle + 0.005 * approach, R, gripper=1.0, duration=1.0, linear=True),
+            Waypoint(handle - 0.12 * approach, R, gripper=1.0, duration=2.0, posture=posture),
+            Waypoint(handle + 0.005 * approach, R, gripper=1.0, duration=1.0, linear=True, posture=posture),
             Waypoint(None, None, gripper=0.0, duration=0.6),
-            Waypoint(handle + pull * out, R_pulled, gripper=0.0, duration=2.0, linear=True),
+            Waypoint(handle + pull * out, R_pulled, gripper=0.0, duration=2.0, linear=True, posture=posture),
             Waypoint(None, None, gripper=1.0, duration=0.4),
-            Waypoint(handle + pull * out - 0.08 * approach, R_pulled, gripper=1.0, duration=0.8, linear=True),
+            Waypoint(handle + pull * out - 0.08 * approach, R_pulled, gripper=1.0, duration=0.8, linear=True,
+                     posture=posture),
         ]

@@ -1,0 +1,49 @@
+"""The scripted expert's planner (:mod:`genima.sim.expert`) on the real Panda model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from genima.sim import robot
+from genima.sim.config import SimConfig
+from genima.sim.env import PandaEnv
+from genima.sim.expert import Waypoint, plan_waypoints
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = PandaEnv("open_drawer", SimConfig(image_size=16), render=False)
+    e.reset(seed=0)
+    return e
+
+
+def test_posture_picks_the_ik_branch_of_a_far_target(env):
+    """A TCP pose the arm reaches on two branches (the forearm rolled by ~-2.5 rad or not): without a posture
+    the planner picks the one nearest the ready pose, with one the branch of that posture."""
+    rolled = np.array([-0.6, 0.35, 0.6, -1.8, -2.5, 3.1, 1.5])
+    pos, R = env._ik.fk(rolled)
+    q0 = env.physics.joint_positions
+    default = plan_waypoints(env._ik, [Waypoint(pos, R, 1.0, 1.0)], q0).joints[-1]
+    chosen = plan_waypoints(env._ik, [Waypoint(pos, R, 1.0, 1.0, posture=rolled)], q0).joints[-1]
+    for q in (default, chosen):  # both reach the pose
+        p, Rq = env._ik.fk(q)
+        assert np.linalg.norm(p - pos) < 1e-3 and np.abs(Rq - R).max() < 1e-2
+    assert np.abs(chosen - rolled).max() < 0.2
+    assert abs(default[4] - rolled[4]) > 1.0  # the default took the other branch
+
+
+def test_posture_on_a_cartesian_segment_resolves_the_redundancy(env):
+    """A straight TCP line solved step by step keeps whatever split of a redundant rotation the start had;
+    with a posture the redundant motion drifts towards it while the TCP still follows the line."""
+    posture = robot.HOME_QPOS
+    start = posture + np.array([0.5, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0])  # the elbow swivelled away from it
+    p0, R0 = env._ik.fk(start)
+    goal = p0 + np.array([0.15, 0.0, 0.0])
+    free = plan_waypoints(env._ik, [Waypoint(goal, R0, 1.0, 2.0, linear=True)], start).joints
+    pulled = plan_waypoints(env._ik, [Waypoint(goal, R0, 1.0, 2.0, linear=True, posture=posture)], start).joints
+    for q in (free[-1], pulled[-1]):
+        assert np.linalg.norm(env._ik.fk(q)[0] - goal) < 6e-3
+    swivel = np.abs(start[[0, 2]]).max()  # 0.5
+    assert np.abs(free[-1, [0, 2]]).max() > swivel - 0.1  # the free line keeps (or grows) the swivel
+    assert np.abs(pulled[-1, [0, 2]]).max() < swivel - 0.3
