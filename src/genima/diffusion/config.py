@@ -52,6 +52,9 @@ class PixelConfig:
     unshuffle: int = value(2, ge=1, help="pixel-unshuffle factor before the UNet (space-to-depth)")
     noise_schedule: str = choice("squaredcos_cap_v2", "squaredcos_cap_v2", "linear", "scaled_linear")
     changed_pixel_weight: float = value(11.0, ge=1.0, help="loss weight of pixels where target != observation")
+    last_timestep_fraction: float = value(0.0, ge=0.0, le=1.0,
+                                          help="share of training samples at the last timestep, where a 1-step "
+                                               "sample starts (0: uniform timesteps, plain DDPM)")
     prompt_conditioning: bool = True  # learned embedding per training prompt, added to the time embedding
 
 

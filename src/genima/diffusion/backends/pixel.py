@@ -68,8 +68,9 @@ class PixelBackend(DiffusionBackend):
     name = "pixel"
 
     def __init__(self, unet: UNet2DModel, train_scheduler: DDPMScheduler, prompts: Sequence[str], unshuffle: int,
-                 changed_pixel_weight: float, prompt_conditioning: bool):
+                 changed_pixel_weight: float, prompt_conditioning: bool, last_timestep_fraction: float = 0.0):
         super().__init__()
+        self.last_timestep_fraction = last_timestep_fraction
         self.unet = unet
         self.train_scheduler = train_scheduler
         self.prompts = list(prompts)
@@ -87,7 +88,7 @@ class PixelBackend(DiffusionBackend):
         if cfg.model_id and cfg.model_id != "tiny":  # continue from an earlier pixel model
             loaded = cls.from_pretrained(Path(cfg.model_id), cfg)
             return cls(loaded.unet, loaded.train_scheduler, prompts, p.unshuffle, p.changed_pixel_weight,
-                       p.prompt_conditioning) if list(prompts) != loaded.prompts else loaded
+                       p.prompt_conditioning, p.last_timestep_fraction) if list(prompts) != loaded.prompts else loaded
         r = p.unshuffle
         if image_size % (r * 2 ** (len(p.channels) - 1)):
             raise ModelLoadError(f"pixel backend: image size {image_size} is not divisible by unshuffle {r} x "
@@ -103,7 +104,7 @@ class PixelBackend(DiffusionBackend):
         )
         scheduler = DDPMScheduler(num_train_timesteps=1000, beta_schedule=p.noise_schedule, prediction_type="sample",
                                   clip_sample=False)
-        return cls(unet, scheduler, prompts, r, p.changed_pixel_weight, p.prompt_conditioning)
+        return cls(unet, scheduler, prompts, r, p.changed_pixel_weight, p.prompt_conditioning, p.last_timestep_fraction)
 
     @classmethod
     def from_pretrained(cls, directory: Path, cfg: DiffusionConfig) -> PixelBackend:
@@ -113,7 +114,7 @@ class PixelBackend(DiffusionBackend):
         pipe_cfg = read_json(directory / "model_index.json")
         prompts = read_json(directory / PROMPTS_FILE)["prompts"]
         return cls(unet, scheduler, prompts, int(pipe_cfg.get("unshuffle", 2)), cfg.pixel.changed_pixel_weight,
-                   unet.config.num_class_embeds is not None)
+                   unet.config.num_class_embeds is not None, cfg.pixel.last_timestep_fraction)
 
     def save_pretrained(self, directory: Path) -> None:
         directory = Path(directory)
@@ -133,11 +134,23 @@ class PixelBackend(DiffusionBackend):
             labels = torch.where(torch.rand(len(labels), device=labels.device) < dropout, 0, labels)
         return labels
 
+    def training_timesteps(self, n: int, device: torch.device) -> torch.Tensor:
+        """Uniform DDPM timesteps, a ``last_timestep_fraction`` of them replaced by the last one: the only
+        timestep a 1-step sample (trailing spacing) evaluates, where the noisy input carries no information and
+        the model must draw the targets from the observation alone. Uniform training spends most of its steps
+        on denoising nearly clean samples, which 1-step sampling never asks for (SD-Turbo is distilled for
+        the same reason; our deviation: a sampling-matched loss instead of distillation)."""
+        last = self.train_scheduler.config.num_train_timesteps - 1
+        t = torch.randint(0, last + 1, (n,), device=device)
+        if self.last_timestep_fraction > 0:
+            t = torch.where(torch.rand(n, device=device) < self.last_timestep_fraction, last, t)
+        return t
+
     def training_loss(self, batch: Batch) -> torch.Tensor:
         cond, target = batch["observation"], batch["target"]
         x0 = (target - cond) / 2
         noise = torch.randn_like(x0)
-        t = torch.randint(0, self.train_scheduler.config.num_train_timesteps, (len(x0),), device=x0.device)
+        t = self.training_timesteps(len(x0), x0.device)
         noisy = self.train_scheduler.add_noise(x0, noise, t)
         pred = self.pipeline.denoise(noisy, t, cond, self.class_labels(batch["prompt"], PROMPT_DROPOUT))
         weight = 1 + (self.changed_pixel_weight - 1) * batch["changed"]
