@@ -113,3 +113,18 @@ def test_demonstrations_end_where_the_task_succeeds(envs):
     for action in short.actions[:-2]:
         env.step(action)
     assert not env.success()  # ... and the first
+
+
+def test_open_drawer_hand_settles_open_at_the_bar_before_closing(envs):
+    from genima.constants import CONTROL_HZ
+    from genima.sim.tasks.open_drawer import SETTLE_S
+
+    env = envs("open_drawer")
+    env.reset(seed=0)
+    plan = env.expert_plan()
+    close = int(np.argmax(plan.gripper < 0.5))
+    settle = round(SETTLE_S * CONTROL_HZ)
+    assert settle >= 5
+    assert np.all(plan.gripper[close - settle:close] == 1.0)
+    np.testing.assert_array_equal(plan.joints[close - settle:close], plan.joints[close - 1][None].repeat(settle, 0))
+    assert np.abs(plan.joints[close - settle - 3] - plan.joints[close - settle]).max() > 1e-4  # moving before it

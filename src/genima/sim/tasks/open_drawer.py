@@ -17,6 +17,7 @@ DRAWER_Z = (0.1, 0.26, 0.42)  # centres of bottom, middle, top drawer fronts
 DRAWER_H = 0.155
 HANDLE_OUT = 0.045  # handle bar distance in front of the drawer front
 OPEN_DISTANCE = 0.15
+SETTLE_S = 0.5  # seconds the open hand waits at the bar before closing
 CABINET_RGBA = [0.55, 0.38, 0.25, 1]
 FRONT_RGBA = [0.72, 0.55, 0.38, 1]
 HANDLE_RGBA = [0.75, 0.75, 0.78, 1]
@@ -96,6 +97,10 @@ class OpenDrawer(Task):
         return [
             Waypoint(handle - 0.12 * approach, R, gripper=1.0, duration=2.0, posture=posture),
             Waypoint(handle + 0.005 * approach, R, gripper=1.0, duration=1.0, linear=True, posture=posture),
+            # Settle with the hand open before closing: a learned controller lags the demonstration by a few
+            # steps, and without the pause it closed the gripper 1-2 cm short of the bar (ours; RLBench's
+            # waypoints close at once).
+            Waypoint(None, None, gripper=1.0, duration=SETTLE_S),
             Waypoint(None, None, gripper=0.0, duration=0.6),
             Waypoint(handle + pull * out, R_pulled, gripper=0.0, duration=2.0, linear=True, posture=posture),
             Waypoint(None, None, gripper=1.0, duration=0.4),
