@@ -64,9 +64,10 @@ def tiny_batch(store: EpisodeStore, cfg: ControllerConfig, lang_dim: int = 32, n
     return torch.utils.data.default_collate([ds[i] for i in range(n)])
 
 
-def train_tiny_controller(root: Path, inputs: str = "genima", folder: str = "controller") -> Path:
-    """A real `genima train controller` run (2 steps) of a tiny ACT on a tiny store of the given inputs;
-    returns its out_dir."""
+def train_tiny_controller(root: Path, inputs: str = "genima", folder: str = "controller",
+                          views: list[str] | None = None) -> Path:
+    """A real `genima train controller` run (2 steps) of a tiny ACT on a tiny store of the given inputs (and
+    ``controller.views``); returns its out_dir."""
     from genima.control.config import TrainControllerConfig
     from genima.control.train import run as train
 
@@ -74,6 +75,8 @@ def train_tiny_controller(root: Path, inputs: str = "genima", folder: str = "con
     cfg = TrainControllerConfig(data=str(root / "targets"), out_dir=str(root / f"ckpt_{inputs}"),
                                 controller=tiny_controller_config(chunk_size=4))
     cfg.controller.inputs = inputs
+    if views is not None:
+        cfg.controller.views = list(views)
     cfg.trainer.max_steps, cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = 2, 4, 1000
     cfg.trainer.checkpoint_every_n_steps, cfg.trainer.tracking.wandb, cfg.trainer.tracking.local = 1, "disabled", "none"
     train(cfg)

@@ -61,7 +61,7 @@ def test_views_as_a_dict_follow_the_stored_order(saved):
     np.testing.assert_array_equal(c.predict(as_dict, joints, gripper, GOALS[1]),
                                   c.predict(views, joints, gripper, GOALS[1]))
     del as_dict["front"]
-    with pytest.raises(ControllerInputError, match="differ from the controller's views"):
+    with pytest.raises(ControllerInputError, match=r"lack the controller's views \['front'\]"):
         c.predict(as_dict, joints, gripper, GOALS[1])
 
 
@@ -119,3 +119,36 @@ def test_temporal_ensembling_follows_the_checkpoint_config(saved, tmp_path):
     _save(module, tmp_path / "te.ckpt")
     ens = Controller.load(tmp_path / "te.ckpt").temporal_ensembler()
     assert isinstance(ens, TemporalEnsembler) and ens.chunk_size == module.cfg.chunk_size
+
+
+def test_a_controller_trained_on_some_views_picks_them_from_all_four(tmp_path):
+    from genima.constants import VIEW_ORDER
+
+    from .helpers import train_tiny_controller
+
+    static = ["front", "right_shoulder", "left_shoulder"]
+    c = Controller.load(train_tiny_controller(tmp_path, views=static))
+    assert c.view_order == tuple(static) and c.num_views == 3
+    g = np.random.default_rng(0)
+    views = g.integers(0, 256, (len(VIEW_ORDER), 32, 32, 3), dtype=np.uint8)
+    joints = np.zeros(7)
+    picked = c.predict(views[1:], joints, True, GOALS[0])
+    np.testing.assert_array_equal(c.predict(views, joints, True, GOALS[0]), picked)
+    other_wrist = views.copy()
+    other_wrist[0] = 255 - other_wrist[0]
+    np.testing.assert_array_equal(c.predict(other_wrist, joints, True, GOALS[0]), picked)  # the wrist is not seen
+    named = {n: views[i] for i, n in enumerate(VIEW_ORDER)}
+    np.testing.assert_array_equal(c.predict(named, joints, True, GOALS[0]), picked)
+    with pytest.raises(ControllerInputError, match=r"lack the controller's views \['front'\]"):
+        c.predict({n: v for n, v in named.items() if n != "front"}, joints, True, GOALS[0])
+    with pytest.raises(ControllerInputError, match="got 2 views"):
+        c.predict(views[:2], joints, True, GOALS[0])
+
+
+@pytest.mark.parametrize("views", [[], ["front", "wrist"], ["front", "front"]])
+def test_controller_views_must_be_a_subset_in_view_order(views):
+    from genima.config import ConfigError
+    from genima.control.config import view_indices
+
+    with pytest.raises(ConfigError, match=r"controller\.views"):
+        view_indices(views)

@@ -91,7 +91,8 @@ class ControllerAgent(Agent):
     def describe(self) -> dict[str, Any]:
         c = self.controller
         return {"agent": self.name, "controller": str(c.path), "controller_backend": c.backend,
-                "controller_inputs": c.inputs, "view_size": c.view_size, "chunk_size": c.chunk_size,
+                "controller_inputs": c.inputs, "views": list(c.view_order), "view_size": c.view_size,
+                "chunk_size": c.chunk_size,
                 "temporal_ensemble": self.ensembler is not None}
 
 

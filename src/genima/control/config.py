@@ -6,9 +6,11 @@ paper's settings (appendix, "Controller hyperparameters" and "Diffusion Policy h
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from genima.cfg import choice, value
+from genima.cfg import choice, subset, value
+from genima.constants import VIEW_ORDER
 from genima.training.config import TrainerConfig
 
 #: Sub-folder of the render output root read for each ``controller.inputs`` value.
@@ -123,6 +125,9 @@ class ControllerConfig:
                          help="genima: spheres over random backgrounds; full_context: spheres over the observation;"
                               " rgb: raw observation (the ACT / Diffusion Policy baselines)")
     chunk_size: int = value(20, ge=1, help="actions per prediction (paper: ACT 20, Diffusion Policy 16)")
+    views: list[str] = subset(list(VIEW_ORDER), *VIEW_ORDER,
+                              help="the cameras the controller sees, a subset of the four in view order (paper: "
+                                   "all); inference still takes all four views and picks these")
     temporal_ensemble: bool = False  # paper appendix: off (it over-smooths); the eval agent may turn it on
     ensemble_m: float = value(0.01, ge=0.0, help="temporal ensembling weight w_i = exp(-m * i)")
     language: LanguageConfig = field(default_factory=LanguageConfig)
@@ -131,6 +136,17 @@ class ControllerConfig:
     diffusion_policy: DiffusionPolicyConfig = field(default_factory=DiffusionPolicyConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
+
+
+def view_indices(views: Sequence[str]) -> list[int]:
+    """Positions of ``views`` in ``VIEW_ORDER``; an empty, repeated or reordered list is refused."""
+    from genima.config import ConfigError
+
+    idx = [VIEW_ORDER.index(v) for v in views if v in VIEW_ORDER]
+    if len(idx) != len(views) or not idx or len(set(idx)) != len(idx) or idx != sorted(idx):
+        raise ConfigError(f"config key 'controller.views': {list(views)} must be a non-empty subset of "
+                          f"{list(VIEW_ORDER)}, in that order")
+    return idx
 
 
 @dataclass

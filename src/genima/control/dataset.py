@@ -80,10 +80,17 @@ class ControllerDataset(Dataset):
     """Map-style dataset of sliding windows; items are dicts of tensors (see module docstring)."""
 
     def __init__(self, root: str | Path, keys: list[EpisodeKey], chunk_size: int,
-                 goal_embeddings: dict[str, np.ndarray], augment: AugmentConfig | None = None):
+                 goal_embeddings: dict[str, np.ndarray], augment: AugmentConfig | None = None,
+                 views: list[int] | None = None):
+        """``views``: positions of the views to keep (``controller.views``), default all of the store's."""
         self.root = Path(root)
         store = open_controller_store(self.root)
-        self.episodes, self.num_views, self.view_size = index_episodes(store, keys)
+        self.episodes, stored_views, self.view_size = index_episodes(store, keys)
+        self.views = list(range(stored_views)) if views is None else list(views)
+        if max(self.views) >= stored_views:
+            raise SchemaError(f"{self.root}: episodes have {stored_views} views, controller.views needs view "
+                              f"{max(self.views)}")
+        self.num_views = len(self.views)
         missing = sorted({e.goal for e in self.episodes} - set(goal_embeddings))
         if missing:
             raise ValueError(f"no language embedding for goals {missing}")
@@ -127,7 +134,7 @@ class ControllerDataset(Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         e, t = (int(x) for x in self.items[i])
         reader, arrays = self._episode(e)
-        views = torch.from_numpy(reader["views"][t]).permute(0, 3, 1, 2).float().div_(255.0)
+        views = torch.from_numpy(reader["views"][t][self.views]).permute(0, 3, 1, 2).float().div_(255.0)
         views = augment_views(views, self._transform)
         chunk, mask = action_chunk(arrays["actions"], t, self.chunk_size)
         return {

@@ -17,7 +17,7 @@ import torch
 
 from genima.config import from_dict
 from genima.constants import ACTION_DIM, NUM_JOINTS, VIEW_ORDER
-from genima.control.config import ControllerConfig
+from genima.control.config import ControllerConfig, view_indices
 from genima.control.module import META_FORMAT, META_KEY, ControllerModule
 from genima.data.language import LanguageEncoder, build_language_encoder
 from genima.errors import GenimaError
@@ -71,6 +71,9 @@ class Controller:
             cfg.vision.norm = "frozen_bn" if cfg.vision.pretrained_backbone else "group_norm"
         cfg.vision.pretrained_backbone = False  # the trained weights come from the checkpoint
         stats = {k: np.asarray(v) for k, v in meta["stats"].items()}
+        if int(meta["num_views"]) != len(cfg.views):
+            raise ControllerInputError(f"{ckpt_path}: {meta['num_views']} views in the weights, but the stored "
+                                       f"config's controller.views is {cfg.views}")
         module = ControllerModule(cfg, stats, int(meta["lang_dim"]), int(meta["num_views"]), int(meta["view_size"]),
                                   meta.get("source", ""))
         missing, unexpected = module.load_state_dict(state, strict=False)
@@ -118,7 +121,8 @@ class Controller:
 
     @property
     def view_order(self) -> tuple[str, ...]:
-        return VIEW_ORDER[: self.num_views]
+        """The views the controller sees (``controller.views``), in ``VIEW_ORDER``."""
+        return tuple(self.config.views)
 
     @property
     def chunk_size(self) -> int:
@@ -135,20 +139,23 @@ class Controller:
 
     # --- inference ----------------------------------------------------------------------------------------
     def _views_array(self, views: np.ndarray | Mapping[str, np.ndarray]) -> np.ndarray:
+        """(V, s, s, 3) uint8 of the controller's views, from a name -> view mapping, exactly those views, or all
+        four in ``VIEW_ORDER`` (what the agents pass; a controller trained on fewer picks its own)."""
         if isinstance(views, Mapping):
-            names = list(views)
-            if set(names) != set(self.view_order):
-                raise ControllerInputError(f"views {sorted(names)} differ from the controller's views "
-                                           f"{list(self.view_order)}")
+            missing = [n for n in self.view_order if n not in views]
+            if missing:
+                raise ControllerInputError(f"views {sorted(views)} lack the controller's views {missing}")
             views = np.stack([np.asarray(views[n]) for n in self.view_order])
         views = np.asarray(views)
         s, V = self.view_size, self.num_views
         if views.ndim != 4 or views.shape[-1] != 3:
             raise ControllerInputError(f"views must be (V, H, W, 3) uint8 in view order {list(self.view_order)}, "
                                        f"got shape {views.shape}")
+        if views.shape[0] == len(VIEW_ORDER) != V:
+            views = views[view_indices(self.view_order)]
         if views.shape[0] != V:
             raise ControllerInputError(f"got {views.shape[0]} views, the controller was trained on {V} "
-                                       f"({list(self.view_order)})")
+                                       f"({list(self.view_order)}); pass those or all {len(VIEW_ORDER)}")
         if views.shape[1:3] != (s, s):
             raise ControllerInputError(f"views are {views.shape[1]}x{views.shape[2]}, the controller was trained "
                                        f"on {s}x{s}; resize with genima.targets.tiling.resize_views")

@@ -14,7 +14,7 @@ import copy
 from pathlib import Path
 
 from genima.config import to_dict
-from genima.control.config import INPUT_FOLDERS, TrainControllerConfig
+from genima.control.config import INPUT_FOLDERS, TrainControllerConfig, view_indices
 from genima.control.dataset import ControllerDataset, index_episodes, open_controller_store
 from genima.control.module import ControllerModule
 from genima.control.normalize import compute_stats
@@ -55,15 +55,17 @@ def run(cfg: TrainControllerConfig) -> int:
     root = controller_store_path(cfg.data, c.inputs)
     store = open_controller_store(root)
     train_keys, val_keys = split_episodes(store.keys(), cfg.val_fraction, cfg.trainer.seed)
-    index, num_views, view_size = index_episodes(store, train_keys + val_keys)
+    views = view_indices(c.views)
+    index, _, view_size = index_episodes(store, train_keys + val_keys)
     encoder = build_language_encoder(c.language.encoder, c.language.dim, c.language.clip_model)
     goals = sorted({e.goal for e in index})
     embeddings = dict(zip(goals, encoder.encode(goals), strict=True))
     stats = compute_stats(store, train_keys)
-    train_set = ControllerDataset(root, train_keys, c.chunk_size, embeddings, c.augment)
-    val_set = ControllerDataset(root, val_keys, c.chunk_size, embeddings, None) if val_keys else None
+    train_set = ControllerDataset(root, train_keys, c.chunk_size, embeddings, c.augment, views)
+    val_set = ControllerDataset(root, val_keys, c.chunk_size, embeddings, None, views) if val_keys else None
+    num_views = train_set.num_views
     log.info(f"train controller ({c.backend}, inputs={c.inputs}): {len(train_keys)} episodes / {len(train_set)} "
-             f"windows for training, {len(val_keys)} episodes for validation; {num_views} views of {view_size}px; "
+             f"windows for training, {len(val_keys)} episodes for validation; views {c.views} of {view_size}px; "
              f"{len(goals)} goals")
     module = ControllerModule(c, stats, encoder.dim, num_views, view_size, source=str(root))
     run_cfg = copy.deepcopy(cfg)
