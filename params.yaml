@@ -50,6 +50,7 @@ train_diffusion:
     backend: pixel
     pixel:
       unshuffle: 4  # 3.6x cheaper steps than 2 on a CPU (docs/results.md, "Target accuracy")
+      last_timestep_fraction: 0.5  # half of each batch where the 1-step sample starts (docs/results.md, round 4)
   validation:
     max_frames: 16
   trainer:
@@ -65,6 +66,12 @@ train_controller:
     backend: act
     inputs: genima
     chunk_size: ${render.K}
+    # No wrist view: the 1-step pixel model draws it as a smear, and a controller that relies on it fails on
+    # drawn targets (docs/results.md, round 4; paper: all four views).
+    views: [front, right_shoulder, left_shoulder]
+    act:
+      keypoint_tokens: true
+      keypoint_layer: layer2
     optim:
       lr_schedule: cosine
       warmup_steps: 100

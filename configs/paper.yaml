@@ -42,10 +42,12 @@ train_controller:
     backend: act
     chunk_size: 20
     temporal_ensemble: false
+    views: [wrist, front, right_shoulder, left_shoulder]  # all four (the tiny profile drops the wrist view)
     language: {encoder: clip, clip_model: openai/clip-vit-base-patch32}
     vision: {pretrained_backbone: true, norm: frozen_bn, width: 64}
     act: {hidden_dim: 256, num_heads: 8, enc_layers: 4, dec_layers: 6, vae_enc_layers: 4, ff_dim: 2048,
-          dropout: 0.1, latent_dim: 32, kl_weight: 10.0, gripper_weight: 0.05, proprio_dropout: 0.3}
+          dropout: 0.1, latent_dim: 32, kl_weight: 10.0, gripper_weight: 0.05, proprio_dropout: 0.3,
+          keypoint_tokens: false}
     diffusion_policy: {down_dims: [512, 1024, 2048], kernel_size: 5, num_groups: 8, step_embed_dim: 256,
                        view_feature_dim: 512, train_steps: 50, inference_steps: 50}
     optim: {lr: 1.0e-5, backbone_lr: 1.0e-5, weight_decay: 1.0e-4, lr_schedule: constant, warmup_steps: 0}

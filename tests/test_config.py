@@ -63,6 +63,11 @@ def test_profiles_load() -> None:
             load_config(section, [root / profile])
     assert load_config("render", [root / "paper.yaml"]).view_size == 256
     assert load_config("render", [root / "tiny.yaml"]).view_size == 64
+    # the paper merged over the tiny profile undoes the tiny profile's deviations
+    merged = load_config("train_controller", [root / "tiny.yaml", root / "paper.yaml"]).controller
+    assert merged.views == ["wrist", "front", "right_shoulder", "left_shoulder"] and not merged.act.keypoint_tokens
+    assert load_config("train_controller", [root / "tiny.yaml"]).controller.views == ["front", "right_shoulder",
+                                                                                       "left_shoulder"]
 
 
 def test_saved_config_reloads_identically(tmp_path: Path) -> None:
