@@ -10,9 +10,12 @@ from genima.diffusion.config import DiffusionConfig, PixelConfig
 PROMPTS = ["open the drawer"]
 
 
+def _config(fraction: float) -> DiffusionConfig:
+    return DiffusionConfig(backend="pixel", pixel=PixelConfig(channels=[32, 32], last_timestep_fraction=fraction))
+
+
 def _backend(tmp_path, fraction: float):
-    cfg = DiffusionConfig(backend="pixel", pixel=PixelConfig(channels=[32, 32], last_timestep_fraction=fraction))
-    return build_backend(cfg, 32, PROMPTS, tmp_path)
+    return build_backend(_config(fraction), 32, PROMPTS, tmp_path)
 
 
 def test_last_timestep_fraction_trains_where_one_step_sampling_starts(tmp_path) -> None:
@@ -35,7 +38,7 @@ def test_last_timestep_fraction_trains_where_one_step_sampling_starts(tmp_path) 
 def test_the_fraction_is_used_by_the_loss_and_survives_save_and_load(tmp_path) -> None:
     from genima.diffusion.backends import load_backend
 
-    cfg = DiffusionConfig(backend="pixel", pixel=PixelConfig(channels=[32, 32], last_timestep_fraction=1.0))
+    cfg = _config(1.0)
     b = build_backend(cfg, 32, PROMPTS, tmp_path)
     seen = []
     add_noise = b.train_scheduler.add_noise
