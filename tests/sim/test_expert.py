@@ -47,3 +47,21 @@ def test_posture_on_a_cartesian_segment_resolves_the_redundancy(env):
     swivel = np.abs(start[[0, 2]]).max()  # 0.5
     assert np.abs(free[-1, [0, 2]]).max() > swivel - 0.1  # the free line keeps (or grows) the swivel
     assert np.abs(pulled[-1, [0, 2]]).max() < swivel - 0.3
+
+
+def test_refined_ik_reaches_the_same_swivel_from_any_start(env):
+    """Two IK solves of one TCP pose from starts 1 rad apart stop at two elbow swivels; with ``refine`` both
+    slide along the null space to the one nearest the rest posture, and the TCP stays on the target."""
+    rest = robot.HOME_QPOS
+    target = rest + np.array([0.4, 0.1, -0.4, 0.1, 0.0, 0.0, 0.0])
+    pos, R = env._ik.fk(target)
+    starts = [target + np.array([0.5, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0]),
+              target + np.array([-0.5, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0])]
+    plain = [env._ik.solve(pos, R, s, rest=rest, null_gain=0.1) for s in starts]
+    refined = [env._ik.solve(pos, R, s, rest=rest, null_gain=0.1, refine=200) for s in starts]
+    assert np.abs(plain[0] - plain[1]).max() > 0.1
+    assert np.abs(refined[0] - refined[1]).max() < 0.02
+    for q in refined:
+        p, Rq = env._ik.fk(q)
+        assert np.linalg.norm(p - pos) < 5e-4 and np.abs(Rq - R).max() < 1e-2
+    assert np.linalg.norm(refined[0] - rest) < np.linalg.norm(plain[0] - rest)

@@ -85,6 +85,12 @@ MAX_JOINT_STEP = 0.15
 #: current posture, i.e. only damps drift).
 POSTURE_GAIN = 0.2
 
+#: IK iterations a far solve goes on for after it converges, along the null space towards the rest posture
+#: (:meth:`TcpIK.solve`'s ``refine``): the elbow swivel of a grasp then depends on the target, not on the
+#: iteration at which the TCP first converged (open_drawer's grasps spread 0.46 rad in joints 1 and 3
+#: without it).
+FAR_REFINE_ITERS = 200
+
 #: A posture with the hand pointing forward, a little down (handles on fronts of furniture).
 FORWARD_QPOS = np.array([0.0, 0.35, 0.0, -1.9, 0.0, 2.85, 0.785398])
 
@@ -111,7 +117,7 @@ def _solve_far(ik: TcpIK, pos: np.ndarray, R: np.ndarray, q: np.ndarray,
     best, best_cost = None, np.inf
     for seed in seeds:
         try:
-            sol = ik.solve(pos, R, seed, rest=rest, null_gain=0.1, iters=300)
+            sol = ik.solve(pos, R, seed, rest=rest, null_gain=0.1, iters=300, refine=FAR_REFINE_ITERS)
         except IKFailed:
             continue
         cost = (np.linalg.norm(sol - robot.HOME_QPOS) + np.linalg.norm(sol - q) if posture is None
