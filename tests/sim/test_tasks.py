@@ -97,22 +97,29 @@ def test_open_drawer_demos_stay_on_one_ik_branch(envs):
     assert np.ptp(end[:, 0]) < 1.0 and np.ptp(end[:, 2]) < 1.0, np.round(end[:, [0, 2]], 2)
 
 
-def test_demonstrations_end_where_the_task_succeeds(envs):
-    """By default a demonstration stops at its first successful step (the release and retreat after it are not
-    recorded); the whole plan is still there with ``stop_at_success=False``."""
+def test_demonstrations_end_with_the_waypoint_that_achieves_the_task(envs):
+    """By default a demonstration ends with the waypoint during which the task first succeeds: the press goes
+    on to its full depth (past the success threshold, the margin a controller needs), the hold, release and
+    retreat after it are not recorded; the whole plan is still there with ``stop_at_success=False``."""
     env = envs("push_button")
     full, _ = run_expert_episode(env, 0, stop_at_success=False)
     short, _ = run_expert_episode(env, 0)
     assert short.num_steps < full.num_steps - 10  # the retreat is 1 s = 20 steps
     np.testing.assert_allclose(short.joint_positions, full.joint_positions[:short.num_steps], atol=1e-9)
+    plan = env.expert_plan()
+    executed = short.num_steps - 1
+    press = plan.waypoint[executed - 1]
+    assert plan.waypoint[executed] != press  # the last recorded action is the last of its waypoint
     env.reset(seed=short.seed)
-    for action in short.actions[:-1]:
+    first_success, depth = None, []
+    for t, action in enumerate(short.actions[:-1]):
         env.step(action)
-    assert env.success()  # the last recorded state is a successful one
-    env.reset(seed=short.seed)
-    for action in short.actions[:-2]:
-        env.step(action)
-    assert not env.success()  # ... and the first
+        depth.append(-env.physics.joint_qpos(env.task.joint))
+        if first_success is None and env.success():
+            first_success = t
+    assert first_success is not None and plan.waypoint[first_success] == press  # it succeeded in that waypoint
+    assert first_success < executed - 1  # ... before its end
+    assert depth[-1] > depth[first_success] + 0.005  # pressed well past the 7 mm threshold
 
 
 def test_open_drawer_hand_settles_open_at_the_bar_before_closing(envs):

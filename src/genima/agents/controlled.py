@@ -134,9 +134,10 @@ class OracleAgent(ControllerAgent):
     ahead, exactly as ``genima render`` drew the training data.
 
     After reset the expert plans from the initial state (the demonstrations' planner) and the plan is executed
-    open loop on a copy of the physics state (no rendering, :meth:`Physics.rollout_joint_positions`) up to
-    the step the task succeeds: the joint positions and gripper commands a demonstration would record
-    (``genima collect`` with its default ``stop_at_success``). The target for step t is that
+    open loop on a copy of the physics state (no rendering, :meth:`Physics.rollout_joint_positions`) to the
+    end of the waypoint during which the task succeeds (:class:`~genima.sim.expert.DemoEnd`): the joint
+    positions and gripper commands a demonstration would record (``genima collect`` with its default
+    ``stop_at_success``). The target for step t is that
     demonstration's step ``min(t+K, T-1)``, the one the training views of step t show; drawing the plan's joint
     *command* instead would show targets the arm never reaches under contact (a pressed button, a grasped
     handle), which the controller never saw in training. Sphere spec and backgrounds are those of the training
@@ -168,11 +169,15 @@ class OracleAgent(ControllerAgent):
         super().reset(goal)
         if self._env is None:
             raise AgentError("the oracle agent needs the simulator: attach(env) before reset()")
+        from genima.sim.expert import DemoEnd
+
         with self.timings.measure("expert"):
             self._plan = plan = self._env.expert_plan()
             # a copy of the task: a success check may latch state on it (turn_on_lamp)
             success = copy.copy(self._env.task).success
-            self._demo_joints = self._env.physics.rollout_joint_positions(plan.actions(), until=success)
+            end = DemoEnd(plan)
+            self._demo_joints = self._env.physics.rollout_joint_positions(
+                plan.actions(), until=lambda physics: end.after_action(success(physics)))
             # a demonstration records, at step t, the gripper command in effect (that of action t-1)
             self._demo_gripper = np.concatenate([[self._env.physics.gripper_command >= 0.5], plan.gripper >= 0.5])
         self._seed = int(self._env.seed_value or 0)

@@ -43,13 +43,13 @@ def run_expert_episode(env, seed: int, stop_at_success: bool = True) -> tuple[Ep
 
     Steps recorded: the observation before each action, plus the final observation (its action repeats the
     last target, i.e. "hold"), so ``link_poses[-1]`` is where the expert ended. With ``stop_at_success`` the
-    recording ends at the first step where the task succeeds, as RLBench's demonstrations end at the waypoint
-    that achieves the task; the expert's release and retreat after it are left out. Evaluation stops at
-    success too, and the retreat is ambiguous from images alone (hovering over a button before pressing it
-    and after look the same, but their targets K steps ahead differ), which a diffusion model drawing
-    targets from one frame can only average.
+    recording ends with the waypoint during which the task first succeeds (:class:`~genima.sim.expert.DemoEnd`),
+    as RLBench's demonstrations end at the waypoint that achieves the task; the expert's release and retreat
+    after it are left out. Evaluation stops at success too, and the retreat is ambiguous from images alone
+    (hovering over a button before pressing it and after look the same, but their targets K steps ahead
+    differ), which a diffusion model drawing targets from one frame can only average.
     """
-    from genima.sim.expert import PlanningFailed
+    from genima.sim.expert import DemoEnd, PlanningFailed
 
     obs, info = env.reset(seed=seed)
     try:
@@ -71,13 +71,14 @@ def run_expert_episode(env, seed: int, stop_at_success: bool = True) -> tuple[Ep
         steps["camera_extrinsics"].append(np.stack([c.T_world_from_camera for c in o["cameras"]]))
 
     succeeded = False  # success at any step counts (as in RLBench and in evaluation, which stops there)
+    end = DemoEnd(plan)
     for action in actions:
         record(obs, action)
         obs, _, _, _, info = env.step(action)
         if info["failure_reason"]:
             return None, info["failure_reason"]
         succeeded = succeeded or info["success"]
-        if succeeded and stop_at_success:
+        if end.after_action(info["success"]) and stop_at_success:
             break
     record(obs, action)
     if not succeeded:

@@ -28,7 +28,8 @@ class CollectConfig:
     workers: int = value(2, ge=1)
     max_attempts_factor: int = value(3, ge=1, help="give up on a task after this many attempts per episode")
     compression_level: int = value(9, ge=1, le=22, help="Zstd level of the store (15: smaller than .npz, slower)")
-    stop_at_success: bool = value(True, help="end each demonstration at the step the task succeeds (as RLBench's); "
+    stop_at_success: bool = value(True, help="end each demonstration with the waypoint during which the task "
+                                  "succeeds (as RLBench's); "
                                   "false: record the expert's whole plan, release and retreat included")
     sim: SimConfig = field(default_factory=SimConfig)
 

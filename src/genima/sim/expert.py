@@ -41,13 +41,22 @@ class Waypoint:
 
 @dataclass
 class Plan:
-    """Joint-position targets (N, 7) and gripper commands (N,): action t = (joints[t], gripper[t])."""
+    """Joint-position targets (N, 7) and gripper commands (N,): action t = (joints[t], gripper[t]); ``waypoint``
+    (N,) is the index of the waypoint action t moves towards."""
 
     joints: np.ndarray
     gripper: np.ndarray
+    waypoint: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.joints)
+
+    def end_of_waypoint(self, t: int) -> int:
+        """The number of actions up to and including the last one of action ``t``'s waypoint."""
+        if self.waypoint is None:
+            return t + 1
+        later = np.flatnonzero(self.waypoint[t + 1:] != self.waypoint[t])
+        return t + 1 + int(later[0]) if len(later) else len(self)
 
     def actions(self) -> np.ndarray:
         return np.concatenate([self.joints, self.gripper[:, None]], axis=1)
@@ -55,6 +64,30 @@ class Plan:
 
 class PlanningFailed(RuntimeError):
     pass
+
+
+class DemoEnd:
+    """Where a demonstration recorded with ``stop_at_success`` ends: after the last action of the waypoint
+    during which the task first succeeds, as RLBench's demonstrations end with the waypoint that achieves the
+    task; the waypoints after it (release, retreat) are left out.
+
+    Ending at the first successful *step* instead would end a press at the depth where the switch just
+    counts as pressed, so a controller trained on it aims exactly at the success threshold, and one that
+    stops a few millimetres short fails. The rest of the waypoint (the press to its full depth) is the
+    margin. Call :meth:`after_action` once per executed action.
+    """
+
+    def __init__(self, plan: Plan):
+        self.plan = plan
+        self.executed = 0
+        self.stop: int | None = None
+
+    def after_action(self, success: bool) -> bool:
+        """Record that one more action ran and whether the task succeeded after it; True when the demo ends."""
+        self.executed += 1
+        if self.stop is None and success:
+            self.stop = self.plan.end_of_waypoint(self.executed - 1)
+        return self.stop is not None and self.executed >= self.stop
 
 
 def min_jerk(n: int) -> np.ndarray:
@@ -135,9 +168,10 @@ def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) ->
     The gripper command during a waypoint's motion is that waypoint's ``gripper``.
     """
     q = np.array(q_start, dtype=np.float64)
-    joints, grip = [], []
+    joints, grip, index = [], [], []
     for i, wp in enumerate(waypoints):
         n = max(1, round(wp.duration * CONTROL_HZ))
+        index += [i] * n
         if wp.pos is None:  # hold the arm, move the gripper
             joints += [q.copy()] * n
             grip += [wp.gripper] * n
@@ -165,4 +199,4 @@ def plan_waypoints(ik: TcpIK, waypoints: list[Waypoint], q_start: np.ndarray) ->
                 q = q_goal
         except IKFailed as exc:
             raise PlanningFailed(f"waypoint {i}: {exc}") from None
-    return Plan(np.array(joints), np.array(grip, dtype=np.float64))
+    return Plan(np.array(joints), np.array(grip, dtype=np.float64), np.array(index))

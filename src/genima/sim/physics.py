@@ -124,9 +124,9 @@ class Physics:
         """Joint positions (len(actions)+1, 7): now and after each action executed open loop from the current
         state, simulated on a copy of the state (this one does not change; no rendering). What a demonstration
         of ``actions`` records as ``joint_positions``. Steps after the state turns non-finite repeat the last
-        finite one. With ``until`` (e.g. a task's success, called with a view of the copied state) the rollout
-        ends after the first action whose resulting state satisfies it, as a demonstration collected with
-        ``stop_at_success`` does."""
+        finite one. With ``until`` (called after each action with a view of the copied state; the oracle agent
+        passes a task's success through :class:`genima.sim.expert.DemoEnd`) the rollout ends after the first
+        action for which it returns True, as a demonstration collected with ``stop_at_success`` does."""
         data = copy.copy(self.data)
         view = copy.copy(self)
         view.data = data
