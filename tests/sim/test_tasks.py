@@ -135,3 +135,25 @@ def test_open_drawer_hand_settles_open_at_the_bar_before_closing(envs):
     assert np.all(plan.gripper[close - settle:close] == 1.0)
     np.testing.assert_array_equal(plan.joints[close - settle:close], plan.joints[close - 1][None].repeat(settle, 0))
     assert np.abs(plan.joints[close - settle - 3] - plan.joints[close - settle]).max() > 1e-4  # moving before it
+
+
+def test_open_drawer_pull_falls_back_to_a_shallower_pitch_past_a_singularity(envs):
+    """For some cabinet poses the pull that turns the hand to 60 degrees crosses a wrist singularity (both
+    half-turns); the expert then pulls turning it to 40 degrees, and the drawer still opens."""
+    from genima.sim.collect import run_expert_episode
+    from genima.sim.expert import PlanningFailed, plan_waypoints
+    from genima.sim.tasks.open_drawer import PULL_PITCH_DEG
+
+    env = envs("open_drawer")
+    seed = 1_000_007  # an evaluation seed the 60-degree pull could not plan
+    env.reset(seed=seed)
+    q0 = env.physics.joint_positions
+    steep, shallow = PULL_PITCH_DEG
+    for flip in (False, True):
+        with pytest.raises(PlanningFailed, match="waypoint 4"):  # the pull
+            plan_waypoints(env._ik, env.task.waypoints(env.physics, flip, steep), q0)
+    plan = env.expert_plan()
+    fallback = plan_waypoints(env._ik, env.task.waypoints(env.physics, False, shallow), q0)
+    np.testing.assert_array_equal(plan.joints, fallback.joints)
+    episode, reason = run_expert_episode(env, seed)
+    assert reason is None and episode.success

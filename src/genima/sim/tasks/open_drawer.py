@@ -28,6 +28,11 @@ HANDLE_RGBA = [0.75, 0.75, 0.78, 1]
 #: +2.1 over 16 seeds) -- demonstrations a controller cannot average. Every IK solve of this task starts from
 #: and is pulled towards this posture instead.
 GRASP_POSTURE = np.array([0.0, 0.7, 0.0, -1.8, 0.0, 3.5, -0.8])
+#: The hand's pitch below horizontal at the end of the pull (it grasps at 30 degrees and turns about the bar
+#: while pulling), first choice first. The pull's Cartesian path crosses a wrist singularity for some cabinet
+#: poses: at 60 degrees for 6 of 30 seeds, at 40 for 1 of 30. But the steeper hand holds the bar better (the
+#: expert opened the drawer in 24 of 24 planned episodes at 60, in 19 of 29 at 40), so 40 is the fallback.
+PULL_PITCH_DEG = (60.0, 40.0)
 
 
 @register
@@ -72,9 +77,9 @@ class OpenDrawer(Task):
         return physics.joint_qpos("drawer_middle_slide") >= OPEN_DISTANCE
 
     def waypoint_options(self, physics) -> list[list[Waypoint]]:
-        return [self.waypoints(physics), self.waypoints(physics, flip=True)]
+        return [self.waypoints(physics, flip, pitch) for pitch in PULL_PITCH_DEG for flip in (False, True)]
 
-    def waypoints(self, physics, flip: bool = False) -> list[Waypoint]:
+    def waypoints(self, physics, flip: bool = False, pull_pitch_deg: float = PULL_PITCH_DEG[0]) -> list[Waypoint]:
         handle = physics.site_pos("drawer_middle_handle")
         _, R_root = physics.body_pose(self.root)
         out = R_root[:, 0]  # the cabinet's front normal, pointing at the robot
@@ -89,7 +94,7 @@ class OpenDrawer(Task):
             return approach, grasp_rotation(approach, finger)
 
         approach, R = grasp(30.0)
-        _, R_pulled = grasp(60.0)
+        _, R_pulled = grasp(pull_pitch_deg)
         pull = 0.20
         posture = GRASP_POSTURE.copy()
         if flip:  # the hand turned half a turn about its axis
