@@ -119,9 +119,10 @@ MAX_JOINT_STEP = 0.15
 POSTURE_GAIN = 0.2
 
 #: IK iterations a far solve goes on for after it converges, along the null space towards the rest posture
-#: (:meth:`TcpIK.solve`'s ``refine``): the elbow swivel of a grasp then depends on the target, not on the
-#: iteration at which the TCP first converged (open_drawer's grasps spread 0.46 rad in joints 1 and 3
-#: without it).
+#: (:meth:`TcpIK.solve`'s ``refine``): the elbow swivel of a solution then depends on the target, not on
+#: the seed it started from (two seeds 1 rad apart otherwise stop at swivels 0.1+ rad apart). It did not
+#: narrow open_drawer's grasp spread (joints 1 and 3: 0.46 rad over 16 seeds either way), which is the
+#: cabinet's yaw range, not the solver.
 FAR_REFINE_ITERS = 200
 
 #: A posture with the hand pointing forward, a little down (handles on fronts of furniture).
