@@ -137,11 +137,11 @@ class OracleAgent(ControllerAgent):
     open loop on a copy of the physics state (no rendering, :meth:`Physics.rollout_joint_positions`) to the
     end of the waypoint during which the task succeeds (:class:`~genima.sim.expert.DemoEnd`): the joint
     positions and gripper commands a demonstration would record (``genima collect`` with its default
-    ``stop_at_success``). The target for step t is that
-    demonstration's step ``min(t+K, T-1)``, the one the training views of step t show; drawing the plan's joint
-    *command* instead would show targets the arm never reaches under contact (a pressed button, a grasped
-    handle), which the controller never saw in training. Sphere spec and backgrounds are those of the training
-    data; backgrounds are seeded by the episode seed and step, so an episode replays identically.
+    ``stop_at_success``). The target for step t is that demonstration's step ``min(t+K, T-1)``, the one the
+    training views of step t show; drawing the plan's joint *command* instead would show targets the arm never
+    reaches under contact (a pressed button, a grasped handle), which the controller never saw in training.
+    Sphere spec and backgrounds are those of the training data; backgrounds are seeded by the episode seed and
+    step, so an episode replays identically.
     """
 
     name = "oracle"

@@ -31,7 +31,8 @@ GRASP_POSTURE = np.array([0.0, 0.7, 0.0, -1.8, 0.0, 3.5, -0.8])
 #: The hand's pitch below horizontal at the end of the pull (it grasps at 30 degrees and turns about the bar
 #: while pulling), first choice first. The pull's Cartesian path crosses a wrist singularity for some cabinet
 #: poses: at 60 degrees for 6 of 30 seeds, at 40 for 1 of 30. But the steeper hand holds the bar better (the
-#: expert opened the drawer in 24 of 24 planned episodes at 60, in 19 of 29 at 40), so 40 is the fallback.
+#: expert opened the drawer in all 24 episodes it could plan at 60; with 40 tried first, in 19 of 30), so
+#: 40 is the fallback.
 PULL_PITCH_DEG = (60.0, 40.0)
 
 
