@@ -70,18 +70,16 @@ def run_expert_episode(env, seed: int, stop_at_success: bool = True) -> tuple[Ep
         steps["link_poses"].append(o["link_poses"])
         steps["camera_extrinsics"].append(np.stack([c.T_world_from_camera for c in o["cameras"]]))
 
-    succeeded = False  # success at any step counts (as in RLBench and in evaluation, which stops there)
-    end = DemoEnd(plan)
+    end = DemoEnd(plan)  # success at any step counts (as in RLBench and in evaluation, which stops there)
     for action in actions:
         record(obs, action)
         obs, _, _, _, info = env.step(action)
         if info["failure_reason"]:
             return None, info["failure_reason"]
-        succeeded = succeeded or info["success"]
         if end.after_action(info["success"]) and stop_at_success:
             break
     record(obs, action)
-    if not succeeded:
+    if not end.succeeded:
         return None, "expert did not reach the success condition"
     intrinsics = np.stack([c.K for c in obs["cameras"]])
     episode = Episode(task=env.task.name, variation=env.task.variation, goal=env.goal, seed=seed, success=True,

@@ -46,15 +46,13 @@ class Plan:
 
     joints: np.ndarray
     gripper: np.ndarray
-    waypoint: np.ndarray | None = None
+    waypoint: np.ndarray
 
     def __len__(self) -> int:
         return len(self.joints)
 
     def end_of_waypoint(self, t: int) -> int:
         """The number of actions up to and including the last one of action ``t``'s waypoint."""
-        if self.waypoint is None:
-            return t + 1
         later = np.flatnonzero(self.waypoint[t + 1:] != self.waypoint[t])
         return t + 1 + int(later[0]) if len(later) else len(self)
 
@@ -81,6 +79,11 @@ class DemoEnd:
         self.plan = plan
         self.executed = 0
         self.stop: int | None = None
+
+    @property
+    def succeeded(self) -> bool:
+        """Whether the task has succeeded after any action so far."""
+        return self.stop is not None
 
     def after_action(self, success: bool) -> bool:
         """Record that one more action ran and whether the task succeeded after it; True when the demo ends."""

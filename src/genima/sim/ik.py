@@ -74,7 +74,7 @@ class TcpIK:
             JJt = J @ J.T + damping * np.eye(6)
             step = J.T @ np.linalg.solve(JJt, err)
             null = (np.eye(len(q)) - np.linalg.pinv(J) @ J) @ (rest - q) * null_gain
-            if within and refined is not None and np.linalg.norm(null) < 1e-4:
+            if within and np.linalg.norm(null) < 1e-4:  # refining (refine == 0 returned above)
                 break
             step = step + null
             norm = np.linalg.norm(step)
