@@ -38,6 +38,8 @@ COMMANDS: tuple[Command, ...] = (
     Command(("eval",), "eval", "genima.evaluate.rollout:run", "closed-loop evaluation of an agent in simulation"),
     Command(("eval", "targets"), "eval_targets", "genima.diffusion.target_accuracy:run",
             "accuracy of drawn target spheres on held-out frames"),
+    Command(("draw",), "draw", "genima.diffusion.draw:run",
+            "the diffusion agent's drawings of the training frames, as controller samples"),
     Command(("report",), "report", "genima.evaluate.report:run", "Markdown/HTML report of evaluation results"),
     Command(("quickstart",), "quickstart", "genima.quickstart:run", "the tiny pipeline end to end, to a report"),
     *(Command(("bench", what), "bench", f"genima.bench.{what}:run", f"benchmark: {what}")

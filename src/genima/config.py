@@ -24,7 +24,7 @@ from omegaconf.errors import ConfigKeyError, MissingMandatoryValue, OmegaConfBas
 
 from genima.bench.config import BenchConfig
 from genima.control.config import TrainControllerConfig
-from genima.diffusion.config import TrainDiffusionConfig
+from genima.diffusion.config import DrawConfig, TrainDiffusionConfig
 from genima.errors import GenimaError
 from genima.evaluate.config import EvalConfig, EvalTargetsConfig, ReportConfig
 from genima.sim.config import CollectConfig, PreviewConfig
@@ -75,6 +75,8 @@ class GenimaConfig:
     #: the paper's ACT baseline: the same controller on raw RGB (``genima train controller --section
     #: train_act_baseline``), with its own training budget
     train_act_baseline: TrainControllerConfig = field(default_factory=_act_baseline)
+    #: the diffusion agent's drawings of the training frames (``genima draw``), for ``train_controller.drawn_data``
+    draw: DrawConfig = field(default_factory=DrawConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     eval_targets: EvalTargetsConfig = field(default_factory=EvalTargetsConfig)
     report: ReportConfig = field(default_factory=ReportConfig)

@@ -74,3 +74,50 @@ def test_mixed_view_sizes_are_refused(tmp_path):
     store.write(EpisodeKey("open_drawer", 7), meta, arrays)
     with pytest.raises(SchemaError, match="open_drawer/000007: views of shape"):
         ControllerDataset(store.root, store.keys(), 4, _embeddings())
+
+
+def _drawn_copy(store: EpisodeStore, root, keys, value: int = 7) -> EpisodeStore:
+    """A `genima draw`-shaped store holding ``keys`` of ``store`` with every view pixel set to ``value``."""
+    drawn = EpisodeStore.create(root, DatasetInfo(kind="controller_samples", fps=20, image_size=store.info.image_size,
+                                                  extra={"variant": "controller_drawn"}))
+    for key in keys:
+        meta, arrays = store.read(key)
+        drawn.write(key, meta, {**arrays, "views": np.full_like(arrays["views"], value)})
+    return drawn
+
+
+def test_drawn_views_replace_the_rendered_ones_in_a_share_of_the_windows(controller_store, tmp_path):
+    keys = controller_store.keys()
+    drawn = _drawn_copy(controller_store, tmp_path / "drawn", keys[:1])
+    always = ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=drawn.root, drawn_fraction=1.0)
+    assert always.drawn.tolist() == [True, False, False]
+    _, arrays = controller_store.read(keys[1])
+    for i in range(10):  # episode 0 (drawn): always the drawing, with its own actions
+        item = always[i]
+        assert torch.allclose(item["views"], torch.full_like(item["views"], 7 / 255))
+        np.testing.assert_allclose(item["actions"].numpy(), action_chunk(controller_store.read(keys[0])[1]["actions"],
+                                                                         i, 4)[0], rtol=1e-6)
+    np.testing.assert_allclose(always[13]["views"].numpy(), arrays["views"][3].transpose(0, 3, 1, 2) / 255.0,
+                               atol=1e-7)  # episode 1 (not drawn): the rendered views
+
+    torch.manual_seed(0)
+    half = ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=drawn.root, drawn_fraction=0.5)
+    picked = [bool((half[i % 10]["views"] == 7 / 255).all()) for i in range(200)]
+    assert 70 < sum(picked) < 130
+    never = ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=drawn.root, drawn_fraction=0.0)
+    assert not any(bool((never[i]["views"] == 7 / 255).all()) for i in range(10))
+
+
+def test_drawn_store_that_does_not_match_is_refused(controller_store, tmp_path):
+    keys = controller_store.keys()
+    with pytest.raises(SchemaError, match="not a `genima draw` output"):
+        ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=controller_store.root)
+    other = make_controller_store(tmp_path / "other", episodes=1, steps=6, size=32)
+    bad = _drawn_copy(other, tmp_path / "bad", other.keys())
+    with pytest.raises(SchemaError, match=r"episode open_drawer/0+: drawn views \(6, 4, 32, 32, 3\)"):
+        ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=bad.root)
+    elsewhere = _drawn_copy(controller_store, tmp_path / "elsewhere", [])
+    meta, arrays = controller_store.read(keys[0])
+    elsewhere.write(EpisodeKey("push_button", 0), meta, arrays)
+    with pytest.raises(SchemaError, match="none of the training episodes"):
+        ControllerDataset(controller_store.root, keys, 4, _embeddings(), drawn_root=elsewhere.root)

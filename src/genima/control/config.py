@@ -155,5 +155,9 @@ class TrainControllerConfig:
     out_dir: str = "outputs/checkpoints/controller"
     val_fraction: float = value(0.1, ge=0.0, lt=1.0, help="episodes held out for validation (at least one "
                                                             "when there are two or more episodes and this > 0)")
+    drawn_data: str = value("", help="a `genima draw` output: the diffusion agent's drawings of data's frames, "
+                                     "mixed into the training views ('' = ground-truth spheres only)")
+    drawn_fraction: float = value(0.5, ge=0.0, le=1.0, help="share of the training windows of a drawn episode that "
+                                                            "take the drawn views instead of the rendered ones")
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)

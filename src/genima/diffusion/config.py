@@ -139,3 +139,17 @@ def resolve_defaults(cfg: TrainDiffusionConfig) -> TrainDiffusionConfig:
     cfg.augment.color_jitter = list(backend_default(b, "color_jitter", cfg.augment.color_jitter))
     cfg.augment.crop_padding = backend_default(b, "crop_padding", cfg.augment.crop_padding)
     return cfg
+
+
+@dataclass
+class DrawConfig:
+    """``genima draw``: the diffusion agent's drawings of every training frame, as controller samples."""
+
+    data: str = "outputs/targets"  # render output root: reads data/diffusion (observations) and data/controller
+    checkpoint: str = "outputs/checkpoints/diffusion"
+    out_dir: str = "outputs/drawn"
+    episodes_per_task: int = value(0, ge=0, help="draw the first N episodes of each task (by index); 0: all")
+    steps: int | None = value(None, help="sampling steps; None: the checkpoint's default (as `genima eval`)")
+    seed: int = 0
+    batch_size: int = value(16, ge=1)
+    workers: int = value(1, ge=1, help="processes, one torch thread each, each with its own copy of the model")
