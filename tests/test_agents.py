@@ -101,6 +101,15 @@ def test_act_baseline_acts_in_the_real_env(rgb_controller, env):
 
 
 @pytest.mark.slow
+def test_temporal_ensembling_is_an_evaluation_choice(rgb_controller, env):
+    agent = build_agent(EvalConfig(agent="act", temporal_ensemble=True), _sets(rgb_controller))
+    out, chunks = _episode(env, agent)
+    assert agent.describe()["temporal_ensemble"] is True
+    assert out.queries == 6 and all(c.shape == (1, 8) for c in chunks)  # queried every step, one action each
+    assert build_agent(EvalConfig(agent="act"), _sets(rgb_controller)).describe()["temporal_ensemble"] is False
+
+
+@pytest.mark.slow
 def test_oracle_draws_ground_truth_targets_deterministically(sphere_controller, env):
     agent = build_agent(EvalConfig(agent="oracle"), _sets(sphere_controller))
     out, _ = _episode(env, agent)

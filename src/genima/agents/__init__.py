@@ -50,6 +50,8 @@ def build_agent(cfg: Any, checkpoints: Any) -> Agent:
 
     device = _device(cfg.device)
     controller = controlled.load_controller(checkpoints.controller, name, device)
+    if cfg.temporal_ensemble is not None:  # an inference-time choice: the weights do not depend on it
+        controller.config.temporal_ensemble = cfg.temporal_ensemble
     if name == "oracle":
         return controlled.OracleAgent(controller)
     if name in ("act", "diffusion-policy"):
