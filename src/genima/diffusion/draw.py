@@ -3,9 +3,10 @@ frames, stored as controller samples, so the controller can be trained on the ta
 
 Deviation from the paper (§2, appendix): the paper's controller is trained on ground-truth spheres only, which
 a fine-tuned SD-Turbo draws crisply. Our from-scratch 1-step ``pixel`` model draws them as softer, fainter
-blobs with stray colour (docs/results.md, round 5), and a controller that has only seen crisp renders follows
-them short. ``genima train controller drawn_data=OUT`` mixes these drawings into its training views
-(``drawn_fraction``); the actions, joint states and goals stay those of the demonstrations.
+blobs with stray colour, which a controller that has only seen crisp renders may read differently.
+``genima train controller drawn_data=OUT`` mixes these drawings into its training views (``drawn_fraction``);
+the actions, joint states and goals stay those of the demonstrations. Measured on the tiny profile it did not
+help (docs/results.md, round 6), so the default pipeline does not use it.
 
 Each output episode has the key, meta and arrays of ``data/controller``'s episode, with ``views`` replaced by
 the drawing of the same step: the tiled observation of ``data/diffusion`` drawn on exactly as the Genima agent
