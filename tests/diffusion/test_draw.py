@@ -85,3 +85,13 @@ def test_a_missing_render_variant_is_named(trained, tmp_path, capsys):
     assert main(["draw", f"data={tmp_path}", f"checkpoint={trained / 'ckpt'}", f"out_dir={tmp_path / 'o'}"]) != 0
     assert f"{tmp_path / 'diffusion'}" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_the_drawings_do_not_depend_on_the_number_of_workers(trained, tmp_path):
+    assert _draw(trained, tmp_path / "one", "workers=1") == 0
+    assert _draw(trained, tmp_path / "two", "workers=2") == 0
+    one, two = EpisodeStore(tmp_path / "one"), EpisodeStore(tmp_path / "two")
+    assert one.keys() == two.keys()
+    for key in one:
+        np.testing.assert_array_equal(one.read(key)[1]["views"], two.read(key)[1]["views"])
