@@ -95,3 +95,15 @@ def test_the_drawings_do_not_depend_on_the_number_of_workers(trained, tmp_path):
     assert one.keys() == two.keys()
     for key in one:
         np.testing.assert_array_equal(one.read(key)[1]["views"], two.read(key)[1]["views"])
+
+
+def test_an_episode_missing_from_the_diffusion_pairs_is_named_before_any_drawing(trained, tmp_path, capsys):
+    import shutil
+
+    shutil.copytree(trained / "targets", tmp_path / "targets")
+    pairs = EpisodeStore(tmp_path / "targets" / "diffusion")
+    pairs.path(EpisodeKey("reach_target", 1)).unlink()
+    out = tmp_path / "drawn"
+    assert main(["draw", f"data={tmp_path / 'targets'}", f"checkpoint={trained / 'ckpt'}", f"out_dir={out}"]) != 0
+    assert "episodes ['reach_target/000001'] are missing" in capsys.readouterr().err
+    assert not out.exists()

@@ -17,6 +17,7 @@ so the output does not depend on ``workers``. Episodes are written atomically an
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import time
 from pathlib import Path
@@ -60,14 +61,9 @@ def select_keys(store: EpisodeStore, episodes_per_task: int) -> list[EpisodeKey]
     return keys
 
 
-def draw_episode(key: EpisodeKey, cfg: DrawConfig, agent: Any) -> int:
-    """Draw every step of one episode and write it; all or nothing."""
-    pairs, controller = _stores(cfg)
-    out = EpisodeStore(cfg.out_dir)
-    for store in (pairs, controller):
-        if key not in store:
-            raise DrawError(f"{store.root}: episode {key} is missing (it is in {controller.root}); render both "
-                            "variants from the same demos")
+def draw_episode(key: EpisodeKey, cfg: DrawConfig, agent: Any, pairs: EpisodeStore, controller: EpisodeStore,
+                 out: EpisodeStore) -> int:
+    """Draw every step of one episode and write it into ``out``; all or nothing."""
     with controller.open(key) as r:
         meta, arrays = r.meta, r.read_all()
     with pairs.open(key) as r:
@@ -92,11 +88,12 @@ def _init_worker(cfg_dict: dict[str, Any]) -> None:
 
     limit_threads(1)
     cfg = from_dict(DrawConfig, cfg_dict, "draw worker")
-    _WORKER.update(cfg=cfg, agent=DiffusionAgent.load(cfg.checkpoint))
+    _WORKER.update(cfg=cfg, agent=DiffusionAgent.load(cfg.checkpoint), stores=(*_stores(cfg),
+                                                                               EpisodeStore(cfg.out_dir)))
 
 
 def _work(key: EpisodeKey) -> int:
-    return draw_episode(key, _WORKER["cfg"], _WORKER["agent"])
+    return draw_episode(key, _WORKER["cfg"], _WORKER["agent"], *_WORKER["stores"])
 
 
 def open_output(cfg: DrawConfig, controller: EpisodeStore, checkpoint: Path) -> EpisodeStore:
@@ -119,7 +116,6 @@ def open_output(cfg: DrawConfig, controller: EpisodeStore, checkpoint: Path) -> 
 
 
 def run(cfg: DrawConfig) -> int:
-    from genima.config import from_dict
     from genima.diffusion.agent import DiffusionAgent, find_checkpoint
 
     checkpoint = find_checkpoint(cfg.checkpoint)
@@ -131,12 +127,16 @@ def run(cfg: DrawConfig) -> int:
         raise SchemaError(f"{pairs.root}: view_size {pairs.info.extra.get('view_size')} but {checkpoint} was "
                           f"trained at {agent.view_size}")
     keys = select_keys(controller, cfg.episodes_per_task)
+    missing = [str(k) for k in keys if k not in pairs]
+    if missing:
+        raise DrawError(f"{pairs.root}: episodes {missing} are missing (they are in {controller.root}); render both "
+                        "variants from the same demos")
     out = open_output(cfg, controller, checkpoint)
     save_resolved_config(cfg, cfg.out_dir)
     todo = [k for k in keys if k not in out]
     if len(todo) < len(keys):
         log.info("resuming: %d of %d episodes already drawn", len(keys) - len(todo), len(keys))
-    cfg = from_dict(DrawConfig, {**to_dict(cfg), "checkpoint": str(checkpoint)}, "draw")
+    cfg = dataclasses.replace(cfg, checkpoint=str(checkpoint))
     steps = {}
     for k in todo:
         with controller.open(k) as r:
@@ -147,7 +147,7 @@ def run(cfg: DrawConfig) -> int:
     try:
         if workers <= 1:
             for key in todo:
-                bar.update(draw_episode(key, cfg, agent))
+                bar.update(draw_episode(key, cfg, agent, pairs, controller, out))
         else:
             with mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=(to_dict(cfg),)) as p:
                 for n in p.imap_unordered(_work, todo):
