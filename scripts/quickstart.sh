@@ -5,4 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 export WANDB_MODE="${WANDB_MODE:-offline}"
-exec .venv/bin/genima quickstart "$@"
+exec "${GENIMA_VENV:-.venv}/bin/genima" quickstart "$@"

@@ -45,10 +45,19 @@ EXTRA=""
 [[ $DEV == 1 ]] && EXTRA="[dev]"
 STAMP="$VENV/.genima-installed$EXTRA"
 HASH="$(cat pyproject.toml | sha256sum | cut -c1-16)"
+# torch's CUDA build and its nvidia-* wheels make the environment ~7.2 GB (measured on x86_64); refuse early,
+# with the numbers, rather than fail half-installed with pip's "No space left on device".
+NEED_GB="${GENIMA_SETUP_NEED_GB:-8}"
 if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "$HASH" ]]; then
-  say "installing genima$EXTRA into $VENV (first time: several minutes)"
-  $PIP install -q --upgrade pip >/dev/null
-  $PIP install -q -e ".$EXTRA"
+  FREE_KB="$(df -Pk "$VENV" | awk 'NR==2 {print $4}')"
+  if [[ -n "$FREE_KB" && "$FREE_KB" -lt $((NEED_GB * 1024 * 1024)) ]]; then
+    say "ERROR: installing into $VENV needs about $NEED_GB GB free; $(df -Ph "$VENV" | awk 'NR==2 {print $6 " has " $4}') free."
+    say "       Free some space, or put the environment elsewhere: GENIMA_VENV=/path/with/space scripts/setup.sh"
+    exit 1
+  fi
+  say "installing genima$EXTRA into $VENV (first time: several minutes, ~7 GB)"
+  $PIP install -q --no-cache-dir --upgrade pip >/dev/null
+  $PIP install -q --no-cache-dir -e ".$EXTRA"
   $PIP check
   echo "$HASH" > "$STAMP"
 fi

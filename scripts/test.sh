@@ -5,5 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh --dev
 export WANDB_MODE=offline WANDB_SILENT=true HF_HUB_OFFLINE=1 MUJOCO_GL=egl PYOPENGL_PLATFORM=egl
-.venv/bin/ruff check src tests
-exec .venv/bin/python -m pytest -q --timeout=900 "$@"
+VENV="${GENIMA_VENV:-.venv}"
+"$VENV/bin/ruff" check src tests
+exec "$VENV/bin/python" -m pytest -q --timeout=900 "$@"
