@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from genima.agents import build_agent
-from genima.agents.base import CheckpointMismatch
+from genima.agents.base import AgentError, CheckpointMismatch
 from genima.evaluate.checkpoints import CheckpointSet, MissingCheckpoint, checkpoint_sets
 from genima.evaluate.config import EvalConfig
 from genima.sim.config import SimConfig
@@ -129,6 +129,26 @@ def test_genima_agent_draws_then_controls(pixel_diffusion, sphere_controller, en
     assert out.time_s["diffusion"] > 0 and out.time_s["controller"] > 0
     info = agent.describe()
     assert info["diffusion_backend"] == "pixel" and info["diffusion_target"] == "spheres"
+
+
+@pytest.mark.slow
+def test_genima_can_redraw_its_targets_from_one_fitted_configuration(pixel_diffusion, sphere_controller, env):
+    sets = checkpoint_sets(pixel_diffusion, sphere_controller, 1)[0]
+    agent = build_agent(EvalConfig(agent="genima", redraw_targets=True), sets)
+    out, _ = _episode(env, agent)
+    assert out.time_s["readout"] > 0 and out.time_s["render"] > 0 and out.time_s["diffusion"] > 0
+    assert agent.describe()["redraw_targets"] is True
+    obs = env.reset(1_000_001)
+    agent.reset(obs.goal)
+    views = agent.controller_views(obs)
+    fit = agent.last_readout
+    # what the controller sees is the fitted configuration's spheres, rendered as its training data was
+    expected = agent.spheres.views(obs, agent.reader.kinematics.link_poses(fit.joint_positions), fit.gripper_open,
+                                   agent.seed, "redraw")
+    np.testing.assert_array_equal(views, expected)
+    assert views.shape == (4, 32, 32, 3) and agent.last_targets.shape == (64, 64, 3)  # the drawing, for videos
+    with pytest.raises(AgentError, match="agent=genima"):
+        build_agent(EvalConfig(agent="oracle", redraw_targets=True), sets)
 
 
 def test_missing_controller_names_the_path(tmp_path):

@@ -48,6 +48,8 @@ def build_agent(cfg: Any, checkpoints: Any) -> Agent:
         return ExpertAgent()
     from genima.agents import controlled
 
+    if getattr(cfg, "redraw_targets", False) and name != "genima":
+        raise AgentError(f"redraw_targets=true reads drawn target spheres: it applies to agent=genima, not '{name}'")
     device = _device(cfg.device)
     controller = controlled.load_controller(checkpoints.controller, name, device)
     if cfg.temporal_ensemble is not None:  # an inference-time choice: the weights do not depend on it
@@ -57,7 +59,8 @@ def build_agent(cfg: Any, checkpoints: Any) -> Agent:
     if name in ("act", "diffusion-policy"):
         return controlled.RGBAgent(controller, name)
     diffusion = controlled.load_diffusion(checkpoints.diffusion, name, device)
-    return controlled.DrawnTargetsAgent(diffusion, controller, name, steps=cfg.diffusion_steps or None)
+    return controlled.DrawnTargetsAgent(diffusion, controller, name, steps=cfg.diffusion_steps or None,
+                                        redraw=cfg.redraw_targets)
 
 
 def _device(name: str) -> str:

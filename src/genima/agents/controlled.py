@@ -129,6 +129,36 @@ def training_render_config(controller: Any) -> tuple[Any, str]:
     return RenderConfig(), f"render defaults (no render config found at {source or 'an unknown source'})"
 
 
+class TrainingStyleSpheres:
+    """Target spheres for the controller, rendered the way its training data was: the training render
+    config's sphere spec and renderer, over random backgrounds seeded by ``(seed, key/task, step)`` (or over
+    the observation for a ``full_context`` controller). Used by the oracle and by redrawn Genima targets."""
+
+    def __init__(self, controller: Any):
+        from genima.targets.backgrounds import BackgroundSource
+        from genima.targets.renderer import make_renderer
+
+        self.controller = controller
+        self.render_cfg, self.source = training_render_config(controller)
+        self.renderer = make_renderer(self.render_cfg.renderer, self.render_cfg.spheres)
+        self.backgrounds = BackgroundSource(self.render_cfg.backgrounds)
+
+    def views(self, observation: Observation, link_poses: np.ndarray, gripper_open: bool, seed: int,
+              key: str) -> np.ndarray:
+        """(V, s, s, 3) uint8 controller views of the spheres at ``link_poses`` (L, 4, 4) world poses."""
+        from genima.targets.compose import background_rng, composite, spheres_over_backgrounds
+        from genima.targets.stage import step_cameras
+        from genima.targets.tiling import resize_views
+
+        s = self.controller.view_size
+        cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1], s)
+        rgba = self.renderer.render(cams, link_poses, gripper_open).rgba
+        if self.controller.inputs == "full_context":
+            return composite(rgba, resize_views(observation.views, s))
+        rng = background_rng(seed, f"{key}/{observation.task}", observation.step)
+        return spheres_over_backgrounds(rgba, rng, self.backgrounds)
+
+
 class OracleAgent(ControllerAgent):
     """The controller fed ground-truth target spheres: those of the scripted expert's demonstration ``K`` steps
     ahead, exactly as ``genima render`` drew the training data.
@@ -149,13 +179,8 @@ class OracleAgent(ControllerAgent):
 
     def __init__(self, controller: Any):
         super().__init__(controller)
-        from genima.targets.backgrounds import BackgroundSource
-        from genima.targets.renderer import make_renderer
-
-        self.render_cfg, self.render_source = training_render_config(controller)
-        self.K = int(self.render_cfg.K)
-        self.renderer = make_renderer(self.render_cfg.renderer, self.render_cfg.spheres)
-        self.backgrounds = BackgroundSource(self.render_cfg.backgrounds)
+        self.spheres = TrainingStyleSpheres(controller)
+        self.K = int(self.spheres.render_cfg.K)
         self._env: Any = None
         self._plan: Any = None
         self._demo_joints = np.zeros((0, 7))
@@ -188,50 +213,74 @@ class OracleAgent(ControllerAgent):
         return self._env.link_poses_of(self._demo_joints[idx]), bool(self._demo_gripper[idx])
 
     def controller_views(self, observation: Observation) -> np.ndarray:
-        from genima.targets.compose import background_rng, composite, spheres_over_backgrounds
-        from genima.targets.stage import step_cameras
-        from genima.targets.tiling import resize_views, tile
+        from genima.targets.tiling import tile
 
-        s = self.controller.view_size
         with self.timings.measure("render"):
             poses, grip = self.target(observation.step)
-            cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1], s)
-            rgba = self.renderer.render(cams, poses, grip).rgba
-            if self.controller.inputs == "full_context":
-                views = composite(rgba, resize_views(observation.views, s))
-            else:
-                rng = background_rng(self._seed, f"oracle/{observation.task}", observation.step)
-                views = spheres_over_backgrounds(rgba, rng, self.backgrounds)
+            views = self.spheres.views(observation, poses, grip, self._seed, "oracle")
             self.last_targets = tile(views)
         return views
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "K": self.K, "render_config": self.render_source}
+        return {**super().describe(), "K": self.K, "render_config": self.spheres.source}
 
 
 class DrawnTargetsAgent(ControllerAgent):
     """Genima (paper §2): tile the views, the diffusion agent draws target spheres, untile, the controller
     follows them. With a SuSIE checkpoint (``target=susie``) the drawn image is a goal image instead."""
 
-    def __init__(self, diffusion: Any, controller: Any, name: str, steps: int | None = None, seed: int = 0):
+    def __init__(self, diffusion: Any, controller: Any, name: str, steps: int | None = None, seed: int = 0,
+                 redraw: bool = False):
         super().__init__(controller)
         self.diffusion, self.name, self.steps, self.seed = diffusion, name, steps, seed
+        self.spheres: TrainingStyleSpheres | None = None
+        self.reader: Any = None
+        self.last_readout: Any = None
+        if redraw:
+            if diffusion.cfg.target != "spheres":
+                raise AgentError(f"redraw_targets needs drawn target spheres; a '{diffusion.cfg.target}' "
+                                 "diffusion checkpoint draws none")
+            from genima.agents.readout import TargetReader
+
+            self.spheres = TrainingStyleSpheres(controller)
+            self.reader = TargetReader(self.spheres.render_cfg.spheres)
 
     def controller_views(self, observation: Observation) -> np.ndarray:
         from genima.targets.tiling import resize_views, tile, untile
 
         d = self.diffusion
-        tiled = tile(resize_views(observation.views, d.view_size))
+        observed = resize_views(observation.views, d.view_size)
         with self.timings.measure("diffusion"):
             prompt = d.prompt_for(self.goal, task=observation.task or None)
-            drawn = d.draw_tiled([tiled], [prompt], self.steps, self.seed)[0]
+            drawn = d.draw_tiled([tile(observed)], [prompt], self.steps, self.seed)[0]
         self.last_targets = drawn
-        return resize_views(untile(drawn), self.controller.view_size)
+        if self.reader is None:
+            return resize_views(untile(drawn), self.controller.view_size)
+        return self._redraw(observation, untile(drawn), observed)
+
+    def _redraw(self, observation: Observation, drawn: np.ndarray, observed: np.ndarray) -> np.ndarray:
+        """Read one arm configuration off the drawn spheres (:mod:`genima.agents.readout`) and render its
+        spheres the way the controller's training data was rendered."""
+        from genima.targets.stage import step_cameras
+
+        assert self.spheres is not None
+        with self.timings.measure("readout"):
+            cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1],
+                                self.diffusion.view_size)
+            self.last_readout = readout = self.reader.read(drawn, observed, cams, observation.joint_positions,
+                                                           bool(observation.gripper_open))
+        with self.timings.measure("render"):
+            poses = self.reader.kinematics.link_poses(readout.joint_positions)
+            return self.spheres.views(observation, poses, readout.gripper_open, self.seed, "redraw")
 
     def describe(self) -> dict[str, Any]:
         d = self.diffusion
-        return {**super().describe(), "diffusion_backend": d.cfg.backend, "diffusion_target": d.cfg.target,
-                "diffusion_view_size": d.view_size, "diffusion_steps": self.steps or d.default_steps}
+        info = {**super().describe(), "diffusion_backend": d.cfg.backend, "diffusion_target": d.cfg.target,
+                "diffusion_view_size": d.view_size, "diffusion_steps": self.steps or d.default_steps,
+                "redraw_targets": self.reader is not None}
+        if self.spheres is not None:
+            info["render_config"] = self.spheres.source
+        return info
 
 
 def load_diffusion(path: str | Path, agent: str, device: str = "cpu") -> Any:

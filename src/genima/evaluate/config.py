@@ -38,6 +38,9 @@ class EvalConfig:
     diffusion_steps: int = value(0, ge=0, help="sampling steps of the diffusion agent; 0 = the checkpoint's default")
     temporal_ensemble: bool | None = value(None, help="ACT's temporal ensembling (query every step, average the "
                                            "chunks' actions for it); None = as the controller was trained")
+    redraw_targets: bool = value(False, help="genima: fit one arm configuration to the spheres drawn in the static "
+                                 "views and render its spheres as in the controller's training data (a deviation "
+                                 "from the paper, docs/decisions.md)")
     label: str = value("", help="column name in the report; default: the agent name (+ perturbations)")
     ablation: str = value("", help="ablation group this run belongs to in the report (e.g. execution_horizon)")
     ablation_value: str = value("", help="the value of the ablated setting in this run (e.g. 10)")
