@@ -207,6 +207,11 @@ class OracleAgent(ControllerAgent):
             self._demo_gripper = np.concatenate([[self._env.physics.gripper_command >= 0.5], plan.gripper >= 0.5])
         self._seed = int(self._env.seed_value or 0)
 
+    def demo_action(self, step: int) -> np.ndarray:
+        """The (8,) action that takes the episode along the demonstration from ``step`` (joints + gripper)."""
+        idx = min(step + 1, len(self._demo_joints) - 1)
+        return np.concatenate([self._demo_joints[idx], [float(self._demo_gripper[idx])]])
+
     def target(self, step: int) -> tuple[np.ndarray, bool]:
         """World link poses (L, 4, 4) and gripper state of the target for ``step``."""
         idx = min(step + self.K, len(self._demo_joints) - 1)
