@@ -269,6 +269,9 @@ class DrawnTargetsAgent(ControllerAgent):
         from genima.targets.stage import step_cameras
 
         assert self.spheres is not None
+        if observation.intrinsics is None or observation.extrinsics is None:
+            raise AgentError("redraw_targets needs the observation's cameras (intrinsics and extrinsics) to fit "
+                             "the drawn spheres")
         with self.timings.measure("readout"):
             cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1],
                                 self.diffusion.view_size)
