@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -147,6 +149,8 @@ def test_genima_can_redraw_its_targets_from_one_fitted_configuration(pixel_diffu
                                    agent.seed, "redraw")
     np.testing.assert_array_equal(views, expected)
     assert views.shape == (4, 32, 32, 3) and agent.last_targets.shape == (64, 64, 3)  # the drawing, for videos
+    with pytest.raises(AgentError, match="cameras"):
+        agent.controller_views(dataclasses.replace(obs, intrinsics=None))
     with pytest.raises(AgentError, match="agent=genima"):
         build_agent(EvalConfig(agent="oracle", redraw_targets=True), sets)
 
