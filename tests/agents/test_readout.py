@@ -107,3 +107,14 @@ def test_nothing_drawn_keeps_the_current_state(scene):
 def test_unknown_views_are_refused():
     with pytest.raises(ValueError, match="top"):
         TargetReader(SphereSpec(), views=("front", "top"))
+
+
+def test_fewer_drawn_links_are_read_too(scene):
+    env, obs, cams, _, _ = scene
+    spec = SphereSpec(links=["joint6", "tcp"])  # the links ablation: only these spheres are drawn
+    q_true = _targets(env, obs, 1, seed=3)[0]
+    drawn, observed = _draw(env, obs, cams, make_renderer("fast", spec), q_true, True)
+    out = TargetReader(spec).read(drawn, observed, cams, obs.joint_positions, True)
+    assert np.isnan(out.centres[:, :2]).all() and out.detections >= 5  # joint2 / joint4 columns stay empty
+    fitted, truth = (env.env.link_poses_of(q)[-1, :3, 3] for q in (out.joint_positions, q_true))
+    assert np.linalg.norm(fitted - truth) < 0.015, np.linalg.norm(fitted - truth)

@@ -47,7 +47,7 @@ class TargetReadout:
 
     joint_positions: np.ndarray  # (7,) the fitted configuration
     gripper_open: bool
-    centres: np.ndarray  # (V, L, 2) detected sphere centres in pixels, NaN where none was found
+    centres: np.ndarray  # (V, 4, 2) detected centres (fitted views x LINK_NAMES) in pixels, NaN where none
     rms_px: float  # root-mean-square reprojection error of the detected spheres after the fit
     detections: int  # how many (view, link) spheres were found
 
@@ -109,10 +109,13 @@ def visible_centroids(uv: np.ndarray, depth: np.ndarray, radius_px: np.ndarray, 
 
 
 def fit_configuration(centres: np.ndarray, cameras: Sequence[Camera], radii_m: Sequence[float], q0: np.ndarray,
-                      kinematics: PandaKinematics, params: FitParams = FitParams()) -> tuple[np.ndarray, float]:
+                      kinematics: PandaKinematics, params: FitParams = FitParams(),
+                      links: Sequence[str] = LINK_NAMES) -> tuple[np.ndarray, float]:
     """The joint positions whose spheres (radius ``radii_m`` per view) would be seen at ``centres`` (V, L, 2) in
     ``cameras`` (:func:`visible_centroids`), starting from (and weakly pulled towards) ``q0``; returns them and
-    the RMS pixel error of the detected centres."""
+    the RMS pixel error of the detected centres. ``links``: the drawn links, the L columns of ``centres`` (only
+    they hide one another)."""
+    rows = [LINK_NAMES.index(link) for link in links]
     q0 = np.asarray(q0, np.float64).reshape(NUM_JOINTS)
     found = np.isfinite(centres).all(-1)  # (V, L)
     if not found.any():
@@ -120,7 +123,7 @@ def fit_configuration(centres: np.ndarray, cameras: Sequence[Camera], radii_m: S
 
     def reprojection(qs: np.ndarray) -> np.ndarray:
         """(N, 7) -> (N, V, L, 2) pixel errors, scaled by the visible share (zero where nothing was detected)."""
-        points = kinematics.link_poses(qs)[..., :3, 3]  # (N, L, 3)
+        points = kinematics.link_poses(qs)[..., :3, 3][:, rows]  # (N, L, 3)
         errors = []
         for cam, radius in zip(cameras, radii_m, strict=True):
             uv, depth = cam.project(points)
@@ -171,10 +174,9 @@ class TargetReader:
         idx = self.view_index
         centres, open_px, closed_px = detect_centres([drawn[i] for i in idx], [observed[i] for i in idx],
                                                      self.colors, self.links)
-        link_rows = [LINK_NAMES.index(link) for link in self.links]
+        q, rms = fit_configuration(centres, [cameras[i] for i in idx], self.radii_m, joint_positions,
+                                   self.kinematics, self.params, self.links)
         full = np.full((len(idx), len(LINK_NAMES), 2), np.nan)
-        full[:, link_rows] = centres
-        q, rms = fit_configuration(full, [cameras[i] for i in idx], self.radii_m, joint_positions, self.kinematics,
-                                   self.params)
+        full[:, [LINK_NAMES.index(link) for link in self.links]] = centres
         grip = bool(gripper_open) if open_px == closed_px == 0 else open_px >= closed_px
-        return TargetReadout(q, grip, full, rms, int(np.isfinite(full).all(-1).sum()))
+        return TargetReadout(q, grip, full, rms, int(np.isfinite(centres).all(-1).sum()))
