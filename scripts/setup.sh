@@ -50,8 +50,9 @@ HASH="$(cat pyproject.toml | sha256sum | cut -c1-16)"
 NEED_GB="${GENIMA_SETUP_NEED_GB:-8}"
 if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "$HASH" ]]; then
   FREE_KB="$(df -Pk "$VENV" | awk 'NR==2 {print $4}')"
-  if [[ -n "$FREE_KB" && "$FREE_KB" -lt $((NEED_GB * 1024 * 1024)) ]]; then
-    say "ERROR: installing into $VENV needs about $NEED_GB GB free; $(df -Ph "$VENV" | awk 'NR==2 {print $6 " has " $4}') free."
+  HAVE_KB="$(du -sk "$VENV" 2>/dev/null | cut -f1)"  # an update reinstalls over what is there
+  if [[ -n "$FREE_KB" && $((FREE_KB + ${HAVE_KB:-0})) -lt $((NEED_GB * 1024 * 1024)) ]]; then
+    say "ERROR: installing into $VENV needs about $NEED_GB GB; $(df -Ph "$VENV" | awk 'NR==2 {print $6 " has " $4}') free."
     say "       Free some space, or put the environment elsewhere: GENIMA_VENV=/path/with/space scripts/setup.sh"
     exit 1
   fi

@@ -120,18 +120,25 @@ class EpisodeRunner:
 
 def _identity(cfg: EvalConfig, sets: list[CheckpointSet]) -> dict[str, Any]:
     """What must match for results in one out_dir to belong to one run (tasks and episodes may grow)."""
-    return {"agent": cfg.agent, "seed": cfg.seed, "execution_horizon": cfg.execution_horizon,
-            "sim": to_dict(cfg.sim), "perturb": perturbations(cfg), "diffusion_steps": cfg.diffusion_steps,
-            "checkpoints": {s.name: s.describe() for s in sets}}
+    identity = {"agent": cfg.agent, "seed": cfg.seed, "execution_horizon": cfg.execution_horizon,
+                "sim": to_dict(cfg.sim), "perturb": perturbations(cfg), "diffusion_steps": cfg.diffusion_steps,
+                "checkpoints": {s.name: s.describe() for s in sets}}
+    # inference-time choices, recorded only when set, so folders of runs without them still resume
+    if cfg.temporal_ensemble is not None:
+        identity["temporal_ensemble"] = cfg.temporal_ensemble
+    if cfg.redraw_targets:
+        identity["redraw_targets"] = True
+    return identity
 
 
 def _check_run(out_dir: Path, identity: dict[str, Any]) -> None:
     path = out_dir / RUN_FILE
     if path.is_file():
         old = read_json(path)
-        for key in identity:
-            if old.get(key) != identity[key]:
-                reason = f"holds results of another evaluation ({key} was {old.get(key)!r}, now {identity[key]!r})"
+        for key in [*identity, *(k for k in old if k not in identity)]:
+            if old.get(key) != identity.get(key):
+                reason = (f"holds results of another evaluation ({key} was {old.get(key)!r}, "
+                          f"now {identity.get(key)!r})")
                 if replace_stale(out_dir, reason):  # --on-stale replace (pipelines): start this run afresh
                     out_dir.mkdir(parents=True)
                     break
