@@ -48,7 +48,7 @@ def build_agent(cfg: Any, checkpoints: Any) -> Agent:
         return ExpertAgent()
     from genima.agents import controlled
 
-    if getattr(cfg, "redraw_targets", False) and name != "genima":
+    if cfg.redraw_targets and name != "genima":
         raise AgentError(f"redraw_targets=true reads drawn target spheres: it applies to agent=genima, not '{name}'")
     device = _device(cfg.device)
     controller = controlled.load_controller(checkpoints.controller, name, device)

@@ -4,8 +4,9 @@ Deviation from the paper (docs/decisions.md, "Redrawn targets"): Genima hands th
 as they are (§2). At 64 px a pixel of the static views is ~2 cm at the gripper, and the 1-step pixel model
 places each sphere with a median error of ~0.9 px, independently in each view. Here the sphere centres are
 found in every static view (:func:`genima.diffusion.segmentation.find_spheres`, the target-accuracy detector),
-and one arm configuration is fitted to all of them at once: damped Gauss-Newton on the reprojection error of
-the link origins (:class:`~genima.kinematics.PandaKinematics`), Huber-weighted so a sphere drawn in the wrong
+and one arm configuration is fitted to all of them at once: damped Gauss-Newton on the distance between each
+detected centre and the centroid of that sphere's visible disc for the configuration (:func:`visible_centroids`,
+through :class:`~genima.kinematics.PandaKinematics`), Huber-weighted so a sphere drawn in the wrong
 place counts little, with a weak pull towards the current joints for what the spheres leave free (the
 rotation of the last joint moves no sphere centre). The caller then renders that configuration's spheres the
 way the controller's training data was rendered, as the oracle does.
