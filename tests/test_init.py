@@ -27,7 +27,7 @@ LAYERS: list[set[str]] = [
     {"agents"},
     {"serve"},
     {"evaluate"},
-    {"bench", "quickstart"},
+    {"bench", "quickstart", "repro"},
     {"sections"},
     {"ablations"},
     {"cli"},

@@ -183,6 +183,36 @@ stages:
       outs:
         - outputs/results/eval/spatial-${key}: {persist: true}
 
+  # Scaling: the drawings' accuracy (px, and mm after the kinematic fit) and Genima's success against the pixel
+  # model's training compute (its checkpoints' CPU minutes, checkpoints/diffusion/cpu_time.json).
+  scaling_targets:
+    foreach: [step-001000, step-001750, step-002500, step-003500, step-004500]
+    do:
+      wdir: ../..
+      cmd: >-
+        genima eval targets --config ${P} checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
+        out_dir=outputs/results/scaling/targets/${item}
+      deps: [outputs/results/targets_val, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+      params:
+        - ${P}: [eval_targets]
+      outs:
+        - outputs/results/scaling/targets/${item}
+
+  scaling_genima:
+    foreach: [step-001750, step-003000]
+    do:
+      wdir: ../..
+      cmd: >-
+        genima eval ${O} agent=genima checkpoints=1 videos=0
+        diffusion_checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
+        'label=genima (diffusion ${item})' out_dir=outputs/results/scaling/genima/${item}
+      deps: [outputs/results/checkpoints/controller, outputs/results/checkpoints/diffusion, src/genima/evaluate,
+             src/genima/agents]
+      params:
+        - ${P}: [eval]
+      outs:
+        - outputs/results/scaling/genima/${item}: {persist: true}
+
   report:
     wdir: ../..
     cmd: genima report --config ${P}

@@ -47,7 +47,9 @@ render_val:
   spheres:
     stripes: ${render.spheres.stripes}
 
-# The 1-step pixel model ("pixel T"): one CPU thread, ~37 min for 1750 steps.
+# The 1-step pixel model ("pixel T"): one CPU thread, ~1.2 CPU-s a step (4500 steps: ~92 CPU min; with the
+# controller's ~18 the 2-hour CPU budget of a Genima result). Every 250th step is kept: the scaling stages
+# score the drawings along the training.
 train_diffusion:
   data: outputs/results/targets
   out_dir: outputs/results/checkpoints/diffusion
@@ -60,14 +62,14 @@ train_diffusion:
     episodes_per_task: 3
     max_frames: 32
   trainer:
-    max_steps: 1750
+    max_steps: 4500
     batch_size: 16
-    val_every_n_steps: 250
-    checkpoint_every_n_steps: 125
-    keep_last_checkpoints: 16
+    val_every_n_steps: 500
+    checkpoint_every_n_steps: 250
+    keep_last_checkpoints: 20
     cpu_threads: 1
 
-# SuSIE's goal-image model: the same model and budget, drawing the observation K steps ahead.
+# SuSIE's goal-image model: the same model and budget as Genima's, drawing the observation K steps ahead.
 train_susie:
   data: outputs/results/targets
   out_dir: outputs/results/checkpoints/susie
@@ -81,11 +83,11 @@ train_susie:
     episodes_per_task: 3
     max_frames: 32
   trainer:
-    max_steps: 1750
+    max_steps: 4500
     batch_size: 16
-    val_every_n_steps: 250
-    checkpoint_every_n_steps: 125
-    keep_last_checkpoints: 16
+    val_every_n_steps: 500
+    checkpoint_every_n_steps: 250
+    keep_last_checkpoints: 20
     cpu_threads: 1
 
 # ACT on the static views' spheres ("ACT BN"): ~18 CPU min.

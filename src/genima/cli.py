@@ -50,6 +50,8 @@ COMMANDS: tuple[Command, ...] = (
                          ("collect", "fetch finished ablation experiments' evaluations for the report"))),
     Command(("serve",), "serve", "genima.serve.server:run",
             "a trained agent behind a WebSocket policy server (127.0.0.1 unless host= says otherwise)"),
+    Command(("repro",), "repro", "genima.repro:run",
+            "a DVC pipeline's out-of-date stages, jobs at a time, recorded as one named experiment"),
     Command(("quickstart",), "quickstart", "genima.quickstart:run", "the tiny pipeline end to end, to a report"),
     *(Command(("bench", what), "bench", f"genima.bench.{what}:run", f"benchmark: {what}")
       for what in ("store", "sim", "render", "controller", "diffusion", "checkpoint", "eval", "serve")),

@@ -17,6 +17,7 @@ from genima.control.config import TrainControllerConfig
 from genima.diffusion.config import EvalTargetsConfig, TrainDiffusionConfig
 from genima.evaluate.config import AblationsConfig, EvalConfig, ReportConfig
 from genima.quickstart import QuickstartConfig
+from genima.repro import ReproConfig
 from genima.rig.config import RigFromSimConfig
 from genima.serve.config import ServeConfig
 from genima.sim.config import CollectConfig, PreviewConfig
@@ -65,6 +66,7 @@ class GenimaConfig:
     serve: ServeConfig = field(default_factory=ServeConfig)
     ablations: AblationsConfig = field(default_factory=AblationsConfig)
     quickstart: QuickstartConfig = field(default_factory=QuickstartConfig)
+    repro: ReproConfig = field(default_factory=ReproConfig)
     bench: BenchConfig = field(default_factory=BenchConfig)
     sim_preview: PreviewConfig = field(default_factory=PreviewConfig)
     render_preview: RenderPreviewConfig = field(default_factory=RenderPreviewConfig)

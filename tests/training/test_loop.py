@@ -256,3 +256,21 @@ def test_each_draw_seeds_its_own_augmentation_and_leaves_the_global_rng_alone() 
     assert index == int(first) and torch.equal(torch.get_rng_state(), before)
     with draw_randomness(Draw(int(first), first.seed)):
         assert torch.equal(torch.rand(3), a)
+
+
+def test_cpu_time_per_checkpoint_adds_up_over_a_resume(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import itertools
+
+    import genima.training.callbacks as callbacks
+
+    clock = itertools.count(0.0, 0.5)  # CPU seconds of a process: 0.5 s more at each look
+    monkeypatch.setattr(callbacks.time, "process_time", lambda: next(clock))
+    fit(TinyRegressor(), _data(), _data(16), _cfg(10), tmp_path, "test", {"a": 1})
+    first = json.loads((tmp_path / "cpu_time.json").read_text())
+    assert list(first) == ["5", "10"] and 0 < first["5"] < first["10"]
+
+    clock = itertools.count(1.0, 0.5)  # a new process: its own clock starts again
+    fit(TinyRegressor(), _data(), _data(16), _cfg(20), tmp_path, "test", {"a": 1})
+    steps = json.loads((tmp_path / "cpu_time.json").read_text())
+    assert list(steps) == ["5", "10", "15", "20"] and steps["10"] == first["10"]
+    assert first["10"] < steps["15"] < steps["20"], "the resumed sitting did not add to the first one's CPU time"

@@ -1,5 +1,5 @@
-"""Callbacks used by every training stage: exact-resume RNG state, non-finite loss guard, metrics JSON, and
-progress lines when there is no terminal."""
+"""Callbacks used by every training stage: exact-resume RNG state, non-finite loss guard, metrics JSON, CPU time
+per checkpoint, and progress lines when there is no terminal."""
 
 from __future__ import annotations
 
@@ -137,6 +137,36 @@ class MetricsJSONCallback(Callback):
 
     def on_train_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
         self._write(trainer)
+
+
+class CPUTimeCallback(Callback):
+    """The training process's CPU time (user + system over all its threads, :func:`time.process_time`, start-up
+    included) summed over every sitting of a resumed run, written at each saved step to ``path`` as
+    ``{"step": CPU minutes}``: the compute axis of the scaling measurements (docs/results.md). Carried across a
+    resume in the checkpoint. Data-loader worker processes are not counted (the CPU stages use none)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._before = 0.0  # CPU seconds of earlier sittings, up to the checkpoint this one resumed from
+
+    def cpu_minutes(self) -> float:
+        return (self._before + time.process_time()) / 60.0
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"cpu_seconds": self.cpu_minutes() * 60.0}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._before = float(state_dict["cpu_seconds"])
+
+    def on_save_checkpoint(self, trainer: Trainer, pl_module: LightningModule, checkpoint: dict[str, Any]) -> None:
+        if not trainer.is_global_zero:
+            return
+        import json
+
+        steps = json.loads(self.path.read_text()) if self.path.is_file() else {}
+        steps = {k: v for k, v in steps.items() if int(k) < trainer.global_step}  # a rerun overwrites later steps
+        steps[str(trainer.global_step)] = round(self.cpu_minutes(), 3)
+        write_json(self.path, steps)
 
 
 class ProgressLines(Callback):

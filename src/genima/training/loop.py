@@ -21,7 +21,7 @@ from torch.utils.data import DataLoader, Dataset
 from genima.fileio import write_text
 from genima.identity import check_same_run
 from genima.log import get_logger, progress_interval, progress_mode
-from genima.training.callbacks import MetricsJSONCallback, ProgressLines, RNGStateCallback
+from genima.training.callbacks import CPUTimeCallback, MetricsJSONCallback, ProgressLines, RNGStateCallback
 from genima.training.checkpoint_files import remove_leftovers, require_safe
 from genima.training.checkpointing import ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
 from genima.training.config import TrainerConfig
@@ -90,7 +90,8 @@ def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dic
                               auto_insert_metric_name=False, every_n_train_steps=cfg.checkpoint_every_n_steps,
                               save_top_k=-1, save_last=False, save_on_train_epoch_end=False,
                               keep_last=cfg.keep_last_checkpoints, enable_version_counter=False)
-    callbacks = [ckpt, RNGStateCallback(), MetricsJSONCallback(out_dir / "metrics.json"), *(extra_callbacks or [])]
+    callbacks = [ckpt, RNGStateCallback(), MetricsJSONCallback(out_dir / "metrics.json"),
+                 CPUTimeCallback(out_dir / "cpu_time.json"), *(extra_callbacks or [])]
     mode = progress_mode()
     show_progress = mode == "bar"
     if mode == "lines":

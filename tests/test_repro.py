@@ -1,0 +1,110 @@
+"""``genima repro`` on a real DVC pipeline of shell stages in a fresh git repository."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from genima.repro import ReproConfig, ReproError, plan, run, run_stages
+
+# A stage resumes like genima's: it skips work whose output exists. It records when it ran.
+STEP = """
+import json, pathlib, sys, time
+out, seconds = pathlib.Path(sys.argv[1]), float(sys.argv[2])
+if not out.exists():
+    t0 = time.time()
+    time.sleep(seconds)
+    out.write_text(json.dumps([t0, time.time()] + [pathlib.Path(d).read_text() for d in sys.argv[3:]]))
+"""
+# two slow independent stages (a, b), one after both (c), one that fails after a
+PIPELINE = """
+stages:
+  a:
+    cmd: {py} step.py a.json 1.5 src.txt
+    deps: [src.txt]
+    outs: [{{a.json: {{persist: true}}}}]
+  b:
+    cmd: {py} step.py b.json 1.5
+    outs: [{{b.json: {{persist: true}}}}]
+  c:
+    cmd: {py} step.py c.json 0 a.json b.json
+    deps: [a.json, b.json]
+    outs: [{{c.json: {{persist: true}}}}]
+  broken:
+    cmd: {py} -c "raise SystemExit(3)"
+    deps: [a.json]
+    outs: [never.txt]
+"""
+
+
+def _ran(path: Path) -> tuple[float, float]:
+    t0, t1, *_ = json.loads(path.read_text())
+    return t0, t1
+
+
+@pytest.fixture
+def project(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    def sh(*args: str) -> None:
+        subprocess.run(args, cwd=tmp_path, check=True, capture_output=True)
+
+    sh("git", "init", "-q")
+    sh("git", "config", "user.email", "t@example.com")
+    sh("git", "config", "user.name", "t")
+    sh(sys.executable, "-m", "dvc", "init", "-q")
+    (tmp_path / "dvc.yaml").write_text(PIPELINE.format(py=sys.executable))
+    (tmp_path / "src.txt").write_text("one")
+    (tmp_path / "step.py").write_text(STEP)
+    sh("git", "add", "-A")
+    sh("git", "commit", "-qm", "pipeline")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_plan_puts_dependencies_first_in_the_targets_order(project: Path) -> None:
+    stages = plan(project / "dvc.yaml", ["c"])
+    assert [s.name for s in stages] == ["a", "b", "c"]
+    assert stages[2].needs == {"a", "b"} and not stages[0].needs and not stages[1].needs
+
+
+def test_independent_stages_run_side_by_side_and_record_an_experiment(project: Path) -> None:
+    run(ReproConfig(pipeline="dvc.yaml", targets=["c"], jobs=2, name="both", logs="logs"))
+    (a0, a1), (b0, b1) = _ran(project / "a.json"), _ran(project / "b.json")
+    assert a0 < b1 and b0 < a1, "a and b did not overlap with two jobs"
+    assert json.loads((project / "c.json").read_text())[2:] == [(project / "a.json").read_text(),
+                                                                (project / "b.json").read_text()]
+    refs = subprocess.run(["git", "for-each-ref", "refs/exps"], capture_output=True, text=True, check=True).stdout
+    assert refs.strip(), "no experiment recorded"
+    assert plan(project / "dvc.yaml", ["c"]) == []  # everything up to date now
+    (project / "src.txt").write_text("two")  # a's dependency changes: a and what follows it are stale, b is not
+    assert [s.name for s in plan(project / "dvc.yaml", ["c"])] == ["a", "c"]
+
+
+def test_one_job_runs_stages_one_after_another(project: Path) -> None:
+    run_stages(plan(project / "dvc.yaml", ["a", "b"]), 1, project / "logs")
+    (a0, a1), (b0, b1) = _ran(project / "a.json"), _ran(project / "b.json")
+    assert a1 <= b0 or b1 <= a0
+
+
+def test_a_failed_stage_is_named_with_its_log(project: Path) -> None:
+    with pytest.raises(ReproError, match=r"stage broken failed \(exit 3\).*broken\.log"):
+        run_stages(plan(project / "dvc.yaml", ["broken"]), 2, project / "logs")
+    assert (project / "a.json").exists()  # what ran before it is kept for the rerun
+
+
+def test_an_unknown_stage_is_refused_before_anything_runs(project: Path) -> None:
+    with pytest.raises(ReproError, match="no stage 'nope'"):
+        run(ReproConfig(pipeline="dvc.yaml", targets=["a", "nope"]))
+    assert not (project / "a.json").exists()
+
+
+def test_worker_count_reaches_genima_commands_only() -> None:
+    from genima.repro import _with_workers
+
+    assert _with_workers("genima eval --config p.yaml", 1) == "genima eval --config p.yaml workers=1"
+    assert _with_workers("genima collect --section collect_val", 2).endswith("workers=2")
+    assert _with_workers("genima eval targets --config p.yaml", 1) == "genima eval targets --config p.yaml"
+    assert _with_workers("genima train controller", 1) == "genima train controller"
