@@ -20,7 +20,7 @@ if not out.exists():
     time.sleep(seconds)
     out.write_text(json.dumps([t0, time.time()] + [pathlib.Path(d).read_text() for d in sys.argv[3:]]))
 """
-# two slow independent stages (a, b), one after both (c), one that fails after a
+# two slow independent stages (a, b), one after both (c), one that fails after a (while b still runs)
 PIPELINE = """
 stages:
   a:
@@ -28,7 +28,7 @@ stages:
     deps: [src.txt]
     outs: [{{a.json: {{persist: true}}}}]
   b:
-    cmd: {py} step.py b.json 1.5
+    cmd: {py} step.py b.json 3
     outs: [{{b.json: {{persist: true}}}}]
   c:
     cmd: {py} step.py c.json 0 a.json b.json
@@ -89,10 +89,11 @@ def test_one_job_runs_stages_one_after_another(project: Path) -> None:
     assert a1 <= b0 or b1 <= a0
 
 
-def test_a_failed_stage_is_named_with_its_log(project: Path) -> None:
+def test_a_failed_stage_is_named_and_what_runs_beside_it_finishes(project: Path) -> None:
     with pytest.raises(ReproError, match=r"stage broken failed \(exit 3\).*broken\.log"):
-        run_stages(plan(project / "dvc.yaml", ["broken"]), 2, project / "logs")
-    assert (project / "a.json").exists()  # what ran before it is kept for the rerun
+        run_stages(plan(project / "dvc.yaml", ["broken", "b", "c"]), 2, project / "logs")
+    assert (project / "a.json").exists() and (project / "b.json").exists()  # b ran beside it and finished
+    assert not (project / "c.json").exists()  # nothing starts after a failure
 
 
 def test_an_unknown_stage_is_refused_before_anything_runs(project: Path) -> None:

@@ -216,7 +216,7 @@ stages:
   report:
     wdir: ../..
     cmd: genima report --config ${P}
-    deps: [outputs/results/eval, outputs/results/eval_targets, src/genima/evaluate]
+    deps: [outputs/results/eval, outputs/results/eval_targets, outputs/results/scaling, src/genima/evaluate]
     params:
       - ${P}: [report]
     outs:

@@ -178,4 +178,5 @@ report:
   results: [outputs/results/eval]
   out_dir: outputs/results/report
   target_accuracy: [outputs/results/eval_targets]
+  scaling: [outputs/results/scaling]
   title: genima results (docs/results.md)

@@ -111,7 +111,10 @@ def _takes_workers(stage: Stage) -> bool:
 
 
 def run_stages(stages: list[Stage], jobs: int, logs: Path) -> None:
-    """Run ``stages`` as their dependencies allow, ``jobs`` cores' worth at a time (see the module docstring)."""
+    """Run ``stages`` as their dependencies allow, ``jobs`` cores' worth at a time (see the module docstring).
+
+    When a stage fails nothing more starts; the stages running beside it finish (their work is kept), then the
+    failure is raised, naming the stage and its log."""
     logs.mkdir(parents=True, exist_ok=True)
     waiting = list(stages)
     running: dict[str, tuple[subprocess.Popen, int, float]] = {}
@@ -126,9 +129,10 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path) -> None:
         raise SystemExit(128 + signum)
 
     previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    failed: list[str] = []
     try:
         while waiting or running:
-            ready = [s for s in waiting if s.needs <= done]
+            ready = [s for s in waiting if s.needs <= done] if not failed else []
             free = jobs - sum(cores for _, cores, _ in running.values())
             while ready and free > 0:
                 stage = ready.pop(0)
@@ -147,18 +151,20 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path) -> None:
                 if proc.poll() is None:
                     continue
                 del running[name]
-                if proc.returncode != 0:
-                    for other, _, _ in running.values():
-                        _kill(other, signal.SIGTERM)
-                        other.wait()
-                    raise ReproError(f"stage {name} failed (exit {proc.returncode}); its output: "
-                                     f"{logs / _file_name(name)}.log; rerun to resume")
+                if proc.returncode != 0:  # start nothing more; what runs beside it finishes
+                    failed.append(f"stage {name} failed (exit {proc.returncode}); its output: "
+                                  f"{logs / _file_name(name)}.log")
+                    log.error(f"[{_clock(started)}] {failed[-1]}; waiting for {sorted(running) or 'nothing'}")
+                    waiting.clear()
+                    continue
                 done.add(name)
                 log.info(f"[{_clock(started)}] finished {name} in {time.monotonic() - t0:.0f} s "
                          f"({len(done)}/{len(stages)})")
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+    if failed:
+        raise ReproError("; ".join(failed) + "; rerun to resume")
 
 
 def _kill(proc: subprocess.Popen, signum: int) -> None:

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from genima.evaluate.config import ReportConfig
@@ -136,3 +137,42 @@ def test_held_out_region_runs_get_the_spatial_figure_with_their_training_placeme
     assert report(ReportConfig(results=[str(tmp_path / "eval")], out_dir=str(out), target_accuracy=[])) == 0
     assert (out / "plots" / "spatial.png").is_file()
     assert "Spatial generalization (paper Fig. 6)" in (out / "report.md").read_text()
+
+
+def test_report_shows_the_drops_the_scaling_and_the_hallucination_score(tmp_path):
+    res = tmp_path / "results"
+
+    def episodes(run: Path, agent_scores: list[tuple[bool, float]] | None, oks: list[bool]) -> None:
+        for i, ok in enumerate(oks):
+            rec = {"task": "open_drawer", "index": i, "seed": 100 + i, "checkpoint": "", "success": ok,
+                   "reason": "success" if ok else "timeout"}
+            if agent_scores:
+                rec["agent_info"] = {"fit_rms_px_mean": agent_scores[i][1]}
+            write_json(run / "episodes" / "open_drawer" / f"{i:04d}.json", rec)
+
+    oks = [True] * 6 + [False] * 4
+    episodes(make_run(res, "oracle", "oracle", {"open_drawer": (8, 10)}), None, [True] * 8 + [False] * 2)
+    episodes(make_run(res, "act", "act", {"open_drawer": (6, 10)}), None, oks)
+    episodes(make_run(res, "act_light", "act", {"open_drawer": (2, 10)}, perturb=["lighting"]), None,
+             [True] * 2 + [False] * 8)
+    scores = [(ok, 0.5 + 0.1 * i if ok else 3.0 + i) for i, ok in enumerate(oks)]
+    episodes(make_run(res, "geometric", "geometric", {"open_drawer": (6, 10)}), scores, oks)
+    train = tmp_path / "diffusion"
+    (train / "checkpoints" / "step-000500").mkdir(parents=True)
+    write_json(train / "cpu_time.json", {"500": 12.5})
+    write_json(tmp_path / "scaling" / "t500" / "target_accuracy.json", {
+        "checkpoint": str(train / "checkpoints" / "step-000500"), "view_size": 64,
+        "centre_error_px": {"median": 1.25, "p90": 3.0}})
+    out = tmp_path / "report"
+    assert report(ReportConfig(results=[str(res)], out_dir=str(out), target_accuracy=[],
+                               scaling=[str(tmp_path / "scaling")])) == 0
+    md = (out / "report.md").read_text()
+    assert "## Perturbation drops (paper Fig. 5)" in md
+    assert "| act | lighting | 60.0 | 20.0 | +40.0 | 10 |" in md  # paired on the same ten seeds
+    assert "| scaling (error) |" not in md and "| error | 500 | 12.5 | 64 | 1.25 | 3.00 |" in md
+    hallucination = next(line for line in md.splitlines() if line.startswith("| geometric |"))
+    cells = [c.strip() for c in hallucination.strip("|").split("|")]
+    assert cells[1:5] == ["6", "0.75", "4", "10.50"] and float(cells[5]) < 0.01  # failures score higher
+    html = (out / "report.html").read_text()
+    assert "Hallucination score" in html and "plots/perturbation_drops.png" in html and "plots/scaling.png" in html
+    assert json.loads((out / "plots" / "perturbation_drops.json").read_text())[0]["drop"] == pytest.approx(0.4)

@@ -62,6 +62,8 @@ class ReportConfig:
     target_accuracy: list[str] = value(["outputs/eval_targets"],
                                        help="`genima eval targets` outputs (target_accuracy.json) shown if present")
     title: str = "genima evaluation report"
+    scaling: list[str] = value([], help="folders of the scaling measurements: `genima eval targets` and Genima "
+                                        "evaluations of single diffusion checkpoints (the compute axis)")
 
 
 @dataclass

@@ -1,5 +1,5 @@
-"""Report figures (matplotlib, Agg): success per task, perturbations (paper Fig. 5), ablations (Fig. 4), spatial
-generalization (Fig. 6)."""
+"""Report figures (matplotlib, Agg): success per task, perturbations and their drops (paper Fig. 5), ablations
+(Fig. 4), spatial generalization (Fig. 6), and the scaling of the drawn targets with training compute."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from genima.evaluate.results import Run, Table
+from genima.evaluate.results import PerturbationDrop, Run, Table
+from genima.evaluate.scaling import ScalingPoint
 from genima.fileio import atomic_path
 
 PALETTE = ["#3b6ea8", "#e07b39", "#5a9e55", "#c2464b", "#8267b3", "#8c6d5a", "#d17fb8", "#7f7f7f"]
@@ -81,6 +82,59 @@ def perturbations(groups: dict[str, dict[str, Run]], path: Path) -> Path:
     _success_axis(ax, "mean success (%)")
     ax.legend(frameon=False, fontsize=8)
     ax.set_title("Perturbations", fontsize=10)
+    return _save(fig, path)
+
+
+def perturbation_drops(drops: list[PerturbationDrop], path: Path) -> Path:
+    """The drop of each agent's success (percentage points) under each perturbation, against the same
+    episodes unperturbed: what the paper's Fig. 5 argues (Genima drops little, ACT on RGB a lot)."""
+    agents = list(dict.fromkeys(d.agent for d in drops))
+    cats = list(dict.fromkeys(d.perturbation for d in drops))
+    x = np.arange(len(cats))
+    width = 0.8 / max(1, len(agents))
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.2 * len(cats) + 1.5), 3.2))
+    for j, agent in enumerate(agents):
+        by = {d.perturbation: d for d in drops if d.agent == agent}
+        vals = [100 * by[c].drop if c in by else np.nan for c in cats]
+        ax.bar(x + (j - (len(agents) - 1) / 2) * width, vals, width, label=agent, color=PALETTE[j % len(PALETTE)])
+    ax.axhline(0, color="#555555", lw=0.8)
+    ax.set_xticks(x, [c.replace("_", " ") for c in cats], rotation=15, ha="right")
+    ax.set_ylabel("drop in success (points)")
+    ax.grid(axis="y", alpha=0.3)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=8)
+    ax.set_title("Drop under each perturbation (same checkpoint and seeds)", fontsize=10)
+    return _save(fig, path)
+
+
+def scaling(points: list[ScalingPoint], path: Path) -> Path:
+    """Drawn-target error (median px, and mm after the kinematic fit where measured) and Genima's success
+    against the pixel model's training CPU minutes, one series per view size."""
+    fig, (err_ax, ok_ax) = plt.subplots(1, 2, figsize=(8.4, 3.2))
+    errors = [q for q in points if q.kind == "error" and q.cpu_minutes is not None]
+    for j, size in enumerate(sorted({q.view_size for q in errors}, key=str)):
+        series = sorted((q for q in errors if q.view_size == size), key=lambda q: q.cpu_minutes)
+        err_ax.plot([q.cpu_minutes for q in series], [q.median_px for q in series], "o-", color=PALETTE[j],
+                    label=f"{size} px views: median px")
+        mm = [q for q in series if q.median_mm is not None]
+        if mm:
+            twin = err_ax.twinx()
+            twin.plot([q.cpu_minutes for q in mm], [q.median_mm for q in mm], "s--", color=PALETTE[j + 3],
+                      label=f"{size} px views: gripper mm after the fit")
+            twin.set_ylabel("gripper error after the fit (mm)")
+            twin.legend(frameon=False, fontsize=7, loc="upper center")
+    err_ax.set(xlabel="pixel model training (CPU minutes)", ylabel="median sphere-centre error (px)")
+    err_ax.set_xscale("log", base=2)
+    err_ax.legend(frameon=False, fontsize=7)
+    success = sorted((q for q in points if q.kind == "success" and q.cpu_minutes is not None),
+                     key=lambda q: q.cpu_minutes)
+    ok_ax.plot([q.cpu_minutes for q in success], [100 * q.success for q in success], "o-", color=PALETTE[1])
+    ok_ax.set_xscale("log", base=2)
+    ok_ax.set_xlabel("pixel model training (CPU minutes)")
+    _success_axis(ok_ax, "Genima success (%)")
+    for ax in (err_ax, ok_ax):
+        ax.spines[["top", "right"]].set_visible(False)
+    fig.suptitle("Scaling with the pixel model's training compute", fontsize=10)
     return _save(fig, path)
 
 

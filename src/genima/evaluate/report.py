@@ -23,15 +23,18 @@ from typing import Any
 from genima.config import save_resolved_config
 from genima.evaluate import plots
 from genima.evaluate.config import ReportConfig
+from genima.evaluate.report_tables import Section, drop_section, hallucination_section, scaling_section
 from genima.evaluate.results import (
     Run,
     Table,
     ablation_groups,
     find_runs,
+    perturbation_drops,
     perturbation_groups,
     spatial_runs,
     timing_rows,
 )
+from genima.evaluate.scaling import error_points, extrapolate, success_points
 from genima.fileio import atomic_path, write_json, write_text
 from genima.log import get_logger
 
@@ -152,7 +155,7 @@ def header_lines() -> list[str]:
 
 def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]],
              media: dict[str, dict[str, list[str]]], runs: list[Run], accuracy: list[dict[str, Any]] | None = None,
-             title: str = "genima evaluation report") -> str:
+             title: str = "genima evaluation report", sections: list[Section] | None = None) -> str:
     cols = table.columns
     lines = [f"# {title}", "", *header_lines(), "",
              "Success rates (%) per task, best of each row in bold (paper Table 1 layout); "
@@ -172,6 +175,8 @@ def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]
             f"{r.label} {max((int(v.get('episodes', 0)) for v in r.tasks.values()), default=0)}" for r in cols), ""]
     for title, fig in figures.items():
         lines += [f"## {title}", "", f"![{title}]({fig})", ""]
+    for section in sections or []:
+        lines += section.markdown()
     if timings:
         keys = sorted({k for t in timings for k in t if k != "label"})
         lines += ["## Seconds per episode", "", "| Run | " + " | ".join(keys) + " |", "|---|" + "---:|" * len(keys)]
@@ -198,7 +203,7 @@ def markdown(table: Table, figures: dict[str, str], timings: list[dict[str, Any]
 
 def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, Any]],
                 media: dict[str, dict[str, list[str]]], runs: list[Run], accuracy: list[dict[str, Any]] | None = None,
-                title: str = "genima evaluation report") -> str:
+                title: str = "genima evaluation report", sections: list[Section] | None = None) -> str:
     from jinja2 import Environment, PackageLoader, select_autoescape
 
     env = Environment(loader=PackageLoader("genima.evaluate", "templates"), autoescape=select_autoescape(["html"]))
@@ -217,6 +222,7 @@ def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, A
     return env.get_template("report.html.j2").render(
         columns=table.columns, rows=rows, figures=figures, timings=timings, timing_keys=keys, media=media,
         runs=runs, accuracy=accuracy or [], fmt=_fmt, partial=bool(table.partial), title=title,
+        sections=sections or [],
         header=" · ".join(header_lines()),
         escape=html.escape)
 
@@ -241,6 +247,24 @@ def run(cfg: ReportConfig) -> int:
     for name, rs in abl.items():
         figures[f"Ablation: {name.replace('_', ' ')} (paper Fig. 4)"] = str(
             plots.ablation(name, rs, out_dir / "plots" / f"ablation_{name}.png").relative_to(out_dir))
+    sections: list[Section] = []
+    drops = perturbation_drops(pert)
+    if drops:
+        figures["Perturbations: the drop (paper Fig. 5)"] = str(
+            plots.perturbation_drops(drops, out_dir / "plots" / "perturbation_drops.png").relative_to(out_dir))
+        sections.append(drop_section(drops))
+    scaling_runs = find_runs(cfg.scaling, required=False)
+    points = error_points(cfg.scaling) + success_points(main + scaling_runs)
+    if points:
+        oracle = next((r.mean for r in main if r.agent == "oracle"), None)
+        figures["Scaling with training compute"] = str(
+            plots.scaling(points, out_dir / "plots" / "scaling.png").relative_to(out_dir))
+        sections.append(scaling_section(points, extrapolate(points, oracle) if oracle is not None else None))
+    hallucination = hallucination_section(main)
+    if hallucination is not None:
+        sections.append(hallucination)
+    for section in sections:
+        write_json(out_dir / "plots" / f"{section.stem}.json", section.records)
     for stem, rows in plot_records(table, pert, abl).items():
         if rows:
             write_json(out_dir / "plots" / f"{stem}.json", rows)
@@ -253,7 +277,8 @@ def run(cfg: ReportConfig) -> int:
     write_json(out_dir / "metrics.json", m)
     timings = timing_rows(runs)
     media = collect_media(runs, out_dir)
-    write_text(out_dir / "report.md", markdown(table, figures, timings, media, runs, accuracy, cfg.title))
-    write_text(out_dir / "report.html", render_html(table, figures, timings, media, runs, accuracy, cfg.title))
+    write_text(out_dir / "report.md", markdown(table, figures, timings, media, runs, accuracy, cfg.title, sections))
+    write_text(out_dir / "report.html",
+               render_html(table, figures, timings, media, runs, accuracy, cfg.title, sections))
     log.info("report of %d run(s) -> %s", len(runs), out_dir / "report.html")
     return 0

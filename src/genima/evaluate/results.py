@@ -48,14 +48,19 @@ class Run:
         """Where the run placed the task objects (``sim.region``): all, or a held-out test region."""
         return str(((self.info.get("config") or {}).get("sim") or {}).get("region", "all"))
 
+    def episodes(self) -> list[dict[str, Any]]:
+        """Every recorded episode that ran (errored ones left out)."""
+        records = (read_json(p) for p in sorted((self.path / "episodes").rglob("*.json")))
+        return [r for r in records if r.get("reason") != "error"]
+
+    def newest_checkpoint(self) -> str:
+        """The name of the newest checkpoint set the run evaluated ("" for a run of one)."""
+        return list(self.info.get("per_checkpoint") or {""})[-1]
+
     def placements(self) -> list[tuple[float, float, bool]]:
         """(u, v, success) of every recorded episode (object placement as fractions of the pose range)."""
-        found = []
-        for path in sorted((self.path / "episodes").rglob("*.json")):
-            rec = read_json(path)
-            if rec.get("placement") is not None and rec.get("reason") != "error":
-                found.append((float(rec["placement"][0]), float(rec["placement"][1]), bool(rec.get("success"))))
-        return found
+        return [(float(r["placement"][0]), float(r["placement"][1]), bool(r.get("success")))
+                for r in self.episodes() if r.get("placement") is not None]
 
     def train_placements(self) -> list[tuple[float, float]]:
         """(u, v) of the demonstrations the run's models were trained on (``eval.train_demos``), if at hand."""
@@ -82,16 +87,19 @@ class Run:
         return float(lo), float(hi)
 
 
-def find_runs(paths: list[str | Path]) -> list[Run]:
-    """Every evaluation folder at or under ``paths`` (sorted by path), labels made unique."""
+def find_runs(paths: list[str | Path], required: bool = True) -> list[Run]:
+    """Every evaluation folder at or under ``paths`` (sorted by path), labels made unique. ``required=False``:
+    paths that do not exist or hold none give no runs instead of an error."""
     infos: list[Path] = []
     for p in map(Path, paths):
         if (p / EVAL_INFO).is_file():
             infos.append(p / EVAL_INFO)
         elif p.is_dir():
             infos.extend(sorted(p.rglob(EVAL_INFO)))
-        else:
+        elif required:
             raise ResultsError(f"results path {p} does not exist")
+    if not infos and not required:
+        return []
     if not infos:
         raise ResultsError(f"no {EVAL_INFO} found under {[str(p) for p in paths]}; run `genima eval` first")
     runs = [load_run(i) for i in sorted(set(infos))]
@@ -159,6 +167,51 @@ def perturbation_groups(runs: list[Run]) -> dict[str, dict[str, Run]]:
             g.setdefault("none", base[r.agent])
         g["+".join(r.perturb)] = r
     return groups
+
+
+@dataclass(frozen=True)
+class PerturbationDrop:
+    """One bar of Fig. 5's drop: an agent's success under a perturbation against the same agent, checkpoint and
+    episodes (seeds) without it."""
+
+    agent: str
+    perturbation: str
+    unperturbed: float
+    perturbed: float
+    episodes: int
+
+    @property
+    def drop(self) -> float:
+        return self.unperturbed - self.perturbed
+
+
+def perturbation_drops(groups: dict[str, dict[str, Run]]) -> list[PerturbationDrop]:
+    """Paired drops: each perturbed run (one checkpoint, the first episodes of the evaluation seeds) against the
+    unperturbed run's episodes with the same task and seed at its newest checkpoint; per-task rates averaged
+    over tasks like the main table. A category whose seeds the unperturbed run lacks is left out."""
+    drops = []
+    for agent, group in groups.items():
+        base = group.get("none")
+        if base is None:
+            continue
+        newest = base.newest_checkpoint()
+        outcome = {(r["task"], r["seed"]): bool(r["success"]) for r in base.episodes()
+                   if r.get("checkpoint", "") == newest}
+        for cat, run in group.items():
+            if cat == "none":
+                continue
+            pairs = [(outcome[r["task"], r["seed"]], bool(r["success"]), r["task"]) for r in run.episodes()
+                     if (r["task"], r["seed"]) in outcome]
+            if not pairs:
+                continue
+            tasks = sorted({t for _, _, t in pairs})
+
+            def mean_rate(i: int, pairs: list[tuple[bool, bool, str]] = pairs, tasks: list[str] = tasks) -> float:
+                return sum(sum(p[i] for p in pairs if p[2] == t) / sum(p[2] == t for p in pairs)
+                           for t in tasks) / len(tasks)
+
+            drops.append(PerturbationDrop(agent, cat, mean_rate(0), mean_rate(1), len(pairs)))
+    return drops
 
 
 def spatial_runs(runs: list[Run]) -> list[Run]:

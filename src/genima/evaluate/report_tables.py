@@ -1,0 +1,96 @@
+"""The report's tables beyond the main one: perturbation drops (paper Fig. 5), the scaling of Genima with training
+compute and its extrapolation, and the hallucination score of failed against successful episodes. Each is a
+:class:`Section`, written the same way to the Markdown and HTML pages."""
+
+from __future__ import annotations
+
+import statistics
+from dataclasses import dataclass, field
+from typing import Any
+
+from genima.evaluate.results import PerturbationDrop, Run
+from genima.evaluate.scaling import ScalingPoint
+
+
+@dataclass(frozen=True)
+class Section:
+    """A titled table with a note under it."""
+
+    stem: str  # its records' file, plots/<stem>.json
+    title: str
+    header: list[str]
+    rows: list[list[str]]
+    note: str = ""
+    records: list[dict[str, Any]] = field(default_factory=list)  # the same numbers for plots/<stem>.json
+
+    def markdown(self) -> list[str]:
+        lines = [f"## {self.title}", "", "| " + " | ".join(self.header) + " |",
+                 "|---|" + "---:|" * (len(self.header) - 1)]
+        lines += ["| " + " | ".join(row) + " |" for row in self.rows]
+        return lines + (["", self.note, ""] if self.note else [""])
+
+
+def _pct(v: float | None) -> str:
+    return "–" if v is None else f"{100 * v:.1f}"
+
+
+def _num(v: float | None, digits: int = 2) -> str:
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def drop_section(drops: list[PerturbationDrop]) -> Section:
+    rows = [[d.agent, d.perturbation.replace("_", " "), _pct(d.unperturbed), _pct(d.perturbed),
+             f"{100 * d.drop:+.1f}", str(d.episodes)] for d in drops]
+    mean: dict[str, list[float]] = {}
+    for d in drops:
+        mean.setdefault(d.agent, []).append(d.drop)
+    rows += [[f"**{a}**", "**mean drop**", "", "", f"**{100 * sum(v) / len(v):.1f}**", ""] for a, v in mean.items()]
+    return Section("perturbation_drops", "Perturbation drops (paper Fig. 5)",
+                   ["agent", "perturbation", "unperturbed %", "perturbed %", "drop (points)", "episodes"], rows,
+                   "Each perturbed run against the same agent's unperturbed episodes with the same seeds, at the "
+                   "same (newest) checkpoint: a paired comparison. Positive: the perturbation costs success.",
+                   [{"agent": d.agent, "perturbation": d.perturbation, "unperturbed": d.unperturbed,
+                     "perturbed": d.perturbed, "drop": d.drop, "episodes": d.episodes} for d in drops])
+
+
+def scaling_section(points: list[ScalingPoint], fit: dict[str, Any] | None) -> Section:
+    rows = [[q.kind, str(q.step), _num(q.cpu_minutes, 1), str(q.view_size or "–"), _num(q.median_px),
+             _num(q.p90_px), _num(q.median_mm, 1), _pct(q.success), str(q.episodes or "–")] for q in points]
+    note = "CPU minutes: the pixel model's training process (user + system) up to that checkpoint."
+    if fit is not None:
+        at = fit["cpu_minutes_at_target"]
+        note += (f" Least-squares line over {fit['points']} success points: {100 * fit['per_doubling']:+.1f} points "
+                 f"per doubling of compute; it reaches {100 * fit['target']:.0f} % (the oracle) "
+                 + (f"at about {at:,.0f} CPU minutes ({at / 60:,.1f} CPU hours)." if at else "never (no gain).")
+                 + " A straight line in log-compute, extrapolated: an order of magnitude, not a prediction.")
+    header = ["measure", "step", "CPU min", "view px", "median px", "p90 px", "gripper mm (fit)", "success %",
+              "episodes"]
+    return Section("scaling", "Scaling with training compute", header, rows, note, [q.record() for q in points])
+
+
+def hallucination_section(runs: list[Run]) -> Section | None:
+    """The geometric agent's multi-view fit residual (``agent_info.fit_rms_px_mean``) of failed against
+    successful episodes, with a one-sided Mann-Whitney test that failures score higher."""
+    from scipy.stats import mannwhitneyu
+
+    rows, records = [], []
+    for run in runs:
+        scores = [(float(r["agent_info"]["fit_rms_px_mean"]), bool(r["success"])) for r in run.episodes()
+                  if (r.get("agent_info") or {}).get("fit_rms_px_mean") is not None]
+        failed = [s for s, ok in scores if not ok]
+        passed = [s for s, ok in scores if ok]
+        if not failed or not passed:
+            continue
+        p = float(mannwhitneyu(failed, passed, alternative="greater").pvalue)
+        med = {"failed": statistics.median(failed), "passed": statistics.median(passed)}
+        rows.append([run.label, str(len(passed)), _num(med["passed"]), str(len(failed)), _num(med["failed"]),
+                     f"{p:.3g}"])
+        records.append({"run": run.label, "successes": len(passed), "failures": len(failed),
+                        "median_success_px": med["passed"], "median_failure_px": med["failed"], "p_value": p})
+    if not rows:
+        return None
+    return Section("hallucination", "Hallucination score: the fit's multi-view residual",
+                   ["run", "successes", "median residual px", "failures", "median residual px", "p (failed > ok)"],
+                   rows, "Per episode, the mean over its queries of the RMS pixel residual of one arm configuration "
+                   "fitted to the spheres drawn in all static views: drawings the views disagree on score high. "
+                   "p: one-sided Mann-Whitney U test that failed episodes score higher.", records)

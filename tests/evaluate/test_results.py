@@ -1,0 +1,52 @@
+"""Evaluation folders read back: the paired perturbation drops of Fig. 5."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from genima.evaluate.metrics import aggregate
+from genima.evaluate.results import find_runs, perturbation_drops, perturbation_groups
+from genima.fileio import write_json
+
+
+def _run(root: Path, name: str, agent: str, outcomes: dict[str, list[bool]], perturb: tuple[str, ...] = (),
+         checkpoints: tuple[str, ...] = ("",)) -> None:
+    """An eval folder with per-episode records: episode i of a task has seed 1000 + i; with several checkpoint
+    sets, the older ones fail everything (so a drop computed against them would show)."""
+    out = root / name
+    records = []
+    for c, checkpoint in enumerate(checkpoints):
+        newest = c == len(checkpoints) - 1
+        for task, oks in outcomes.items():
+            for i, ok in enumerate(oks):
+                rec = {"task": task, "index": i, "seed": 1000 + i, "checkpoint": checkpoint, "success": ok and newest,
+                       "steps": 10, "reason": "success" if ok and newest else "timeout"}
+                write_json(out / "episodes" / (checkpoint or ".") / task / f"{i:04d}.json", rec)
+                records.append(rec)
+    info = {"label": agent + (f" [{'+'.join(perturb)}]" if perturb else ""), "agent": agent,
+            "perturb": list(perturb), **aggregate(records, list(outcomes))}
+    if len(checkpoints) > 1:
+        info["per_checkpoint"] = {c: {} for c in checkpoints}
+    write_json(out / "eval_info.json", info)
+
+
+def test_drops_pair_each_perturbed_episode_with_the_same_seed_unperturbed_at_the_newest_checkpoint(
+        tmp_path: Path) -> None:
+    # unperturbed: 20 episodes per task over three checkpoints; the newest succeeds on 0-9 of a, 0-4 of b
+    _run(tmp_path, "g", "genima", {"a": [True] * 10 + [False] * 10, "b": [True] * 5 + [False] * 15},
+         checkpoints=("step-1", "step-2", "step-3"))
+    # perturbed: the first 10 seeds per task at the newest checkpoint
+    _run(tmp_path, "g_light", "genima", {"a": [True] * 8 + [False] * 2, "b": [True] * 5 + [False] * 5},
+         perturb=("lighting",))
+    [drop] = perturbation_drops(perturbation_groups(find_runs([tmp_path])))
+    assert drop.agent == "genima" and drop.perturbation == "lighting" and drop.episodes == 20
+    assert drop.unperturbed == pytest.approx((10 / 10 + 5 / 10) / 2)  # the same seeds, not all 20 or 60 episodes
+    assert drop.perturbed == pytest.approx((8 / 10 + 5 / 10) / 2)
+    assert drop.drop == pytest.approx(0.1)
+
+
+def test_a_perturbed_run_without_unperturbed_episodes_gives_no_drop(tmp_path: Path) -> None:
+    _run(tmp_path, "a_light", "act", {"a": [True, False]}, perturb=("lighting",))
+    assert perturbation_drops(perturbation_groups(find_runs([tmp_path]))) == []
