@@ -39,8 +39,9 @@ def test_points_join_each_checkpoint_with_its_training_cpu_minutes(tmp_path: Pat
                                                                                   (1000, 20.0, 2.0, 10.0)]
     runs_dir = tmp_path / "eval"
     _genima(runs_dir, "one", str(train / "checkpoints" / "step-000500"), 0.2)
-    _genima(runs_dir, "three", str(train), 0.35, {"step-001000+step-000300": {"mean_success_rate": 0.3, "episodes": 60},
-                                                  "step-002000+step-000400": {"mean_success_rate": 0.4, "episodes": 60}})
+    per = {"step-001000+step-000300": {"mean_success_rate": 0.3, "episodes": 60},
+           "step-002000+step-000400": {"mean_success_rate": 0.4, "episodes": 60}}
+    _genima(runs_dir, "three", str(train), 0.35, per)
     success = success_points(find_runs([runs_dir]))
     assert [(q.step, q.cpu_minutes, q.success) for q in success] == [(500, 10.0, 0.2), (1000, 20.0, 0.3),
                                                                       (2000, 40.0, 0.4)]
