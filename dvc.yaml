@@ -93,6 +93,7 @@ stages:
     cmd: genima eval targets --config params.yaml
     deps:
       - outputs/targets_val
+      - outputs/demos/val
       - outputs/checkpoints/diffusion
       - src/genima/diffusion
     params:

@@ -67,7 +67,8 @@ stages:
   eval_targets:
     wdir: ../..
     cmd: genima eval targets --config ${P}
-    deps: [outputs/results/targets_val, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+    deps: [outputs/results/targets_val, outputs/results/demos/val, outputs/results/checkpoints/diffusion,
+           src/genima/diffusion]
     params:
       - ${P}: [eval_targets]
     outs:
@@ -192,7 +193,8 @@ stages:
       cmd: >-
         genima eval targets --config ${P} checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
         out_dir=outputs/results/scaling/targets/${item}
-      deps: [outputs/results/targets_val, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+      deps: [outputs/results/targets_val, outputs/results/demos/val, outputs/results/checkpoints/diffusion,
+             src/genima/diffusion]
       params:
         - ${P}: [eval_targets]
       outs:

@@ -146,7 +146,7 @@ def test_non_finite_loss_is_skipped(pairs_root: Path) -> None:
 
 
 @pytest.mark.slow
-def test_untiled_model_is_trained_and_sampled_on_single_views(tmp_path: Path) -> None:
+def test_untiled_model_is_trained_and_sampled_on_single_views(tmp_path: Path, capsys) -> None:
     """The tiling ablation (paper Fig. 4): with ``render.tiled=false`` every view is its own generation, in
     training, in validation, in `genima eval targets` and in the agent."""
     from diffusion.diffusion_fakes import make_store
@@ -177,6 +177,9 @@ def test_untiled_model_is_trained_and_sampled_on_single_views(tmp_path: Path) ->
     drawn = agent.draw_views(views, prompt)
     assert drawn.shape == (len(VIEW_ORDER), 32, 32, 3) and drawn.dtype == np.uint8
     out = tmp_path / "eval_targets"
-    assert main(["eval", "targets", f"data={tmp_path / 'targets'}", f"checkpoint={tmp_path / 'run'}",
-                 f"out_dir={out}", "max_frames=2", "images=1"]) == 0
+    args = ["eval", "targets", f"data={tmp_path / 'targets'}", f"checkpoint={tmp_path / 'run'}", f"out_dir={out}",
+            "max_frames=2", "images=1"]
+    assert main(args) != 0  # the fake store has no demonstrations behind it for the fit score
+    assert "fit=true needs the demonstrations" in capsys.readouterr().err
+    assert main([*args, "fit=false"]) == 0
     assert json.loads((out / "target_accuracy.json").read_text())["frames"] == 2

@@ -155,3 +155,6 @@ class EvalTargetsConfig:
     seed: int = 0
     batch_size: int = value(8, ge=1)
     images: int = value(8, ge=0, help="frames written to samples.png (observation | generated | ground truth)")
+    fit: bool = value(True, help="also fit one arm configuration to each frame's drawn spheres (the geometric "
+                                 "agent's readout) and score its links in mm against the demonstration's target; "
+                                 "reads the demonstrations the targets were rendered from")
