@@ -39,7 +39,8 @@ def _micro_repo(tmp: Path) -> Path:
     stages = yaml.safe_load((ROOT / "pipelines/results/dvc.yaml").read_text())
     for name in ("eval_perturbed_genima", "eval_perturbed_act"):  # one Fig. 5 category is enough here
         stages["stages"][name]["foreach"] = ["lighting"]
-    stages["vars"] = [{**v, "fig5_episodes": 1} if "fig5_episodes" in v else v for v in stages["vars"]]
+    micro_vars = {"fig5_episodes": 1, "scaling_targets": ["step-000003"], "scaling_genima": ["step-000002"]}
+    stages["vars"] = [{k: micro_vars.get(k, x) for k, x in v.items()} for v in stages["vars"]]
     (repo / "pipelines/results/dvc.yaml").write_text(yaml.safe_dump(stages, sort_keys=False))
     for cmd in (["git", "init", "-q"], ["git", "config", "user.email", "t@t"], ["git", "config", "user.name", "t"],
                 [sys.executable, "-m", "dvc", "init", "-q"],
@@ -72,3 +73,7 @@ def test_the_results_pipeline_makes_table1_fig5_and_the_report(tmp_path: Path) -
         held_out = json.loads((results / "eval" / f"spatial-{agent}" / "eval_info.json").read_text())
         assert held_out["config"]["sim"]["region"] == "test" and held_out["errors"] == 0
     assert "Spatial generalization (paper Fig. 6)" in report
+    assert "## Scaling with training compute" in report and "## Perturbation drops (paper Fig. 5)" in report
+    scaled = json.loads((results / "scaling" / "targets" / "step-000003" / "target_accuracy.json").read_text())
+    assert scaled["fit_error_mm"]["gripper"]["median"] is not None
+    assert json.loads((results / "checkpoints" / "diffusion" / "cpu_time.json").read_text())["3"] > 0

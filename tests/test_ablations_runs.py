@@ -29,11 +29,14 @@ STAGES = {
             "params": [{str(PROFILE): ["eval"]}], "outs": [{"outputs/results/eval/genima": {"persist": True}}]}},
     },
 }
+#: Like a genima stage, "make" resumes: run again over its finished output, it does nothing.
 MAKE = """import yaml, pathlib
 p = yaml.safe_load(open("pipelines/results/params.yaml"))
-pathlib.Path("outputs/results").mkdir(parents=True, exist_ok=True)
-pathlib.Path("outputs/results/a.txt").write_text(str(p["a"]["x"]))
-with open("make.log", "a") as f: f.write(str(p["a"]["x"]) + "\\n")
+out = pathlib.Path("outputs/results/a.txt")
+out.parent.mkdir(parents=True, exist_ok=True)
+if not (out.exists() and out.read_text() == str(p["a"]["x"])):
+    out.write_text(str(p["a"]["x"]))
+    with open("make.log", "a") as f: f.write(str(p["a"]["x"]) + "\\n")
 """
 EVALUATE = """import json, os, pathlib, sys, yaml
 p = yaml.safe_load(open("pipelines/results/params.yaml"))

@@ -10,6 +10,9 @@ vars:
   - P: pipelines/results/params.yaml
   - O: --on-stale replace --config pipelines/results/params.yaml
   - fig5_episodes: 10
+  # the pixel model's checkpoints the scaling stages score (kept: every 250th step of train_diffusion)
+  - scaling_targets: [step-001000, step-001750, step-002500, step-003500, step-004500]
+  - scaling_genima: [step-001750, step-003000]
 
 stages:
   collect_train:
@@ -187,7 +190,7 @@ stages:
   # Scaling: the drawings' accuracy (px, and mm after the kinematic fit) and Genima's success against the pixel
   # model's training compute (its checkpoints' CPU minutes, checkpoints/diffusion/cpu_time.json).
   scaling_targets:
-    foreach: [step-001000, step-001750, step-002500, step-003500, step-004500]
+    foreach: ${scaling_targets}
     do:
       wdir: ../..
       cmd: >-
@@ -201,7 +204,7 @@ stages:
         - outputs/results/scaling/targets/${item}
 
   scaling_genima:
-    foreach: [step-001750, step-003000]
+    foreach: ${scaling_genima}
     do:
       wdir: ../..
       cmd: >-

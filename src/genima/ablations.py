@@ -1,14 +1,17 @@
 """The paper's Fig. 4 ablations as named DVC experiments of the results pipeline (``pipelines/results/``).
 
-Each :class:`Ablation` is a set of overrides of the results profile, run as one named ``dvc exp run`` that
-targets Genima's evaluation (``eval@genima``), so DVC reruns exactly the stages the overrides reach. Every
+Each :class:`Ablation` is a set of overrides of the results profile, made into one named experiment that
+targets Genima's evaluation (``eval@genima``), so exactly the stages the overrides reach run again. Every
 override is checked first: a key the profile does not have, a value it refuses, or a key that no stage upstream
 of Genima's evaluation tracks is refused by name before anything trains.
 
 * ``genima ablations run`` runs them one after another in the workspace, each from the committed base
-  (the ``table1`` results: profile and ``dvc.lock`` at HEAD, outputs checked out of DVC's cache). An
-  interrupted run resumes where it stopped: finished ablations (their experiment exists) are skipped, and the
-  one whose overrides the workspace holds continues from its stages' own partial outputs (every stage resumes).
+  (the ``table1`` results: profile and ``dvc.lock`` at HEAD, outputs checked out of DVC's cache): it writes the
+  ablation's overrides into the profile (comments kept, as ``dvc exp run -S`` would), runs the stages they reach
+  with :mod:`genima.repro` (``jobs`` at a time) and saves the result as the experiment (``dvc exp save``). An
+  interrupted run resumes where it stopped: finished ablations (their experiment exists) are skipped, and the one
+  whose overrides the workspace holds continues inside the stage it stopped in (every stage resumes). ``dvc exp
+  run`` would restart that stage: it first checks out the outputs ``dvc.lock`` records (docs/decisions.md).
 * ``genima ablations queue`` queues them instead (``dvc queue start --jobs 2`` runs two at a time, each in a
   temporary copy checked out from the committed base); an interrupted queued experiment starts over.
 
@@ -154,22 +157,40 @@ def holds(ablation: Ablation, profile: Path = PROFILE) -> bool:
     return OmegaConf.to_container(expected) == OmegaConf.to_container(OmegaConf.load(profile))
 
 
+def apply_overrides(ablation: Ablation, profile: Path = PROFILE) -> None:
+    """Write ``ablation``'s overrides into the workspace's profile, keeping its comments and layout."""
+    import yaml
+    from dvc.utils.serialize import modify_yaml
+
+    with modify_yaml(str(profile)) as data:
+        for override in ablation.all_overrides():
+            key, _, raw = override.partition("=")
+            *parents, leaf = key.split(".")
+            node = data
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = yaml.safe_load(raw)
+
+
 def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE) -> None:
     """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and their outputs from DVC's cache."""
     lock = pipeline.with_suffix(".lock")
     tracked = [str(p) for p in (profile, lock) if _git("ls-files", str(p)).strip()]
     if str(lock) not in tracked:
-        raise AblationError(f"{lock} is not committed: run the base first (`dvc exp run -n table1 {pipeline}`), "
-                            f"then `dvc exp apply table1` and commit {lock} and {profile}")
+        raise AblationError(f"{lock} is not committed: run the base first (`genima repro pipeline={pipeline} "
+                            f"name=table1`), then commit {lock} and {profile}")
     _git("checkout", "HEAD", "--", *tracked)
     subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", str(pipeline)], check=True,
                    capture_output=True)
 
 
 def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET,
-            checked: bool = True) -> list[str]:
-    """Run the ablations named one after another in the workspace (see the module docstring); returns the
-    names run now. ``checked=False`` skips the config checks (for pipelines that are not genima's)."""
+            checked: bool = True, jobs: int = 2, logs: Path = Path("outputs/results/logs")) -> list[str]:
+    """Run the ablations named one after another in the workspace, each one's stages ``jobs`` at a time (see
+    the module docstring); returns the names run now. ``checked=False`` skips the config checks (for pipelines
+    that are not genima's)."""
+    from genima.repro import ReproError, plan, record_command, run_stages
+
     chosen = find(names)
     if checked:
         tracked = tracked_params()
@@ -189,10 +210,17 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
                 log.info(f"ablation '{a.name}': resuming in the workspace")
             else:
                 restore_base(pipeline, profile)
-            subprocess.run(queue_command(a, False, pipeline, profile, target), check=True)
+                apply_overrides(a, profile)
+            stages = plan(pipeline, [target])
+            log.info(f"ablation '{a.name}': {len(stages)} stage(s): {[s.name for s in stages]}")
+            run_stages(stages, jobs, logs / a.name)
+            subprocess.run(record_command(pipeline, [s.name for s in stages] or [target], a.name), check=True)
             ran.append(a.name)
+    except ReproError as exc:
+        raise AblationError(f"ablation '{a.name}': {exc}") from None
     except subprocess.CalledProcessError as exc:
-        raise AblationError(f"ablation experiment failed ({' '.join(exc.cmd[2:])}); rerun to resume it") from None
+        raise AblationError(f"ablation '{a.name}': saving the experiment failed ({' '.join(exc.cmd[2:])}); "
+                            "rerun to resume it") from None
     restore_base(pipeline, profile)
     return ran
 
@@ -250,7 +278,7 @@ def run_list(cfg: AblationsConfig) -> int:
 
 
 def run_run(cfg: AblationsConfig) -> int:
-    run_all(cfg.names)
+    run_all(cfg.names, jobs=cfg.jobs)
     print("done; `genima ablations collect`, then `genima report` draws Fig. 4")
     return 0
 

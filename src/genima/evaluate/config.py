@@ -73,3 +73,4 @@ class AblationsConfig:
 
     names: list[str] = field(default_factory=list)  # empty: every ablation
     dry_run: bool = False  # queue: check and print the commands, queue nothing
+    jobs: int = value(2, ge=1, help="run: stages of one ablation run side by side (genima repro)")
