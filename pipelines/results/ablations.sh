@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The paper's Fig. 4 on our suite: one named DVC experiment per ablation of the results pipeline, each rerunning
 # only the stages its overrides reach, from the committed base (the table1 results: commit
-# pipelines/results/dvc.lock after `dvc exp run -n table1 pipelines/results/dvc.yaml` and `dvc exp apply table1`).
+# pipelines/results/dvc.lock after `genima repro pipeline=pipelines/results/dvc.yaml name=table1`).
 #   pipelines/results/ablations.sh [NAMES...]          # one after another in the workspace; rerun to resume
 #   JOBS=2 pipelines/results/ablations.sh [NAMES...]   # two at a time through DVC's queue (no mid-run resume)
 #   genima ablations list                              # the ablations and their overrides

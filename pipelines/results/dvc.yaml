@@ -2,8 +2,10 @@
 # Each stage is the `genima` command a user runs by hand, reading its section of pipelines/results/params.yaml
 # (the results profile), run from the repository root; outputs go under outputs/results/ and resume after an
 # interruption (persist: true; every command skips finished episodes and resumes from its last checkpoint).
-#   dvc exp run -n table1 pipelines/results/dvc.yaml     Table 1 (paper layout), Fig. 5 (perturbations) and
-#                                                        Fig. 6 (spatial generalization)
+#   genima repro pipeline=pipelines/results/dvc.yaml name=table1   Table 1 (paper layout), Fig. 5, the scaling
+#                                                                  and Fig. 6, two stages at a time, recorded as
+#                                                                  experiment table1 (`dvc exp run` works too,
+#                                                                  one stage at a time)
 #   pipelines/results/ablations.sh                       Fig. 4: one named experiment per ablation
 #   dvc exp show                                         every experiment with its params and metrics
 vars:

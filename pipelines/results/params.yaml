@@ -1,8 +1,8 @@
-# The results profile: the suite and recipes behind docs/results.md's tables (Table 1, Fig. 4, Fig. 5 on our
-# suite). A whole genima profile, read by every stage of pipelines/results/dvc.yaml with
+# The results profile: the suite and recipes behind docs/results.md's tables (Table 1, Fig. 4, Fig. 5 and the
+# scaling on our suite). A whole genima profile, read by every stage of pipelines/results/dvc.yaml with
 # `--config pipelines/results/params.yaml`; outputs go under outputs/results/. Run it with
-#   dvc exp run -n table1 pipelines/results/dvc.yaml       # Table 1 and Fig. 5 (~6 h on 2 CPU cores)
-#   pipelines/results/ablations.sh                         # Fig. 4: one DVC experiment per ablation
+#   genima repro pipeline=pipelines/results/dvc.yaml name=table1   # two stages at a time (docs/results.md)
+#   pipelines/results/ablations.sh                                 # Fig. 4: one DVC experiment per ablation
 # Recipes: the ones measured best on 2 CPU cores (docs/results.md, "How we got here").
 profile: results
 
