@@ -86,6 +86,9 @@ def test_cli_filters_library_noise_and_keeps_real_warnings(monkeypatch: pytest.M
             "rank_zero_info('Tip: For seamless cloud logging, try installing [litlogger](https://pypi.org/project/"
             "litlogger/)')\n"
             "rank_zero_info('a real Lightning message')\n"
+            "rank_zero_info('GPU available: False, used: False')\n"
+            "rank_zero_info('TPU available: False, using: 0 TPU cores')\n"
+            "rank_zero_info('GPU available: True (cuda), used: True')\n"
             "warnings.warn('`isinstance(treespec, LeafSpec)` is deprecated, use TreeSpec', FutureWarning)\n"
             "warnings.warn('an unrelated FutureWarning', FutureWarning)\n"
             "d = logging.getLogger('diffusers.models.modeling_utils')\n"
@@ -94,6 +97,7 @@ def test_cli_filters_library_noise_and_keeps_real_warnings(monkeypatch: pytest.M
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "litlogger" not in proc.stderr and "a real Lightning message" in proc.stderr
+    assert "available: False" not in proc.stderr and "GPU available: True (cuda), used: True" in proc.stderr
     assert "LeafSpec" not in proc.stderr and "an unrelated FutureWarning" in proc.stderr
     assert proc.stderr.count("kept in float32") == 1
     assert "WANDB_QUIET=true" in proc.stdout

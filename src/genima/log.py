@@ -111,10 +111,12 @@ NOISY_WARNINGS: tuple[tuple[type[Warning], str], ...] = (
 )
 
 #: Log records to drop: (logger name, message regex). Lightning advertises its cloud logger (litlogger) at
-#: every Trainer start, through whichever rank-zero logger is installed.
+#: every Trainer start, through whichever rank-zero logger is installed, and lists the accelerators it did not
+#: find ("GPU available: False, used: False", "TPU available: False, ..."); a found one is still shown.
 NOISY_RECORDS: tuple[tuple[str, str], ...] = (
     ("lightning.pytorch.utilities.rank_zero", r"litlogger"),
     ("lightning.fabric.utilities.rank_zero", r"litlogger"),
+    ("lightning.pytorch.utilities.rank_zero", r"^(GPU|TPU|HPU) available: False"),
 )
 
 #: Log records shown once per process, repeats dropped: diffusers says a model "should be kept in float32"

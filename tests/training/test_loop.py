@@ -123,12 +123,16 @@ def test_nonfinite_losses_are_skipped_then_stop(tmp_path: Path) -> None:
         fit(TinyRegressor(poison_after=4), _data(), None, _cfg(50, max_nonfinite_in_a_row=3), tmp_path, "t", {})
 
 
-def test_wandb_offline_run_is_written(tmp_path: Path) -> None:
+def test_wandb_offline_run_is_written_without_the_deprecated_setting_warning(tmp_path: Path, capfd,
+                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("WANDB_SILENT", raising=False)
+    monkeypatch.delenv("WANDB_QUIET", raising=False)
     cfg = _cfg(3)
     cfg.tracking = TrackingConfig(wandb="offline", local="csv", run_name="unit")
     fit(TinyRegressor(), _data(), None, cfg, tmp_path, "test", {"x": 1})
     runs = list((tmp_path / "wandb").glob("offline-run-*"))
     assert runs, "wandb offline run folder missing"
+    assert "anonymous setting" not in capfd.readouterr().err
 
 
 def test_changed_config_starts_fresh_instead_of_resuming(tmp_path: Path) -> None:

@@ -62,8 +62,11 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
         mode = cfg.wandb
         if mode == "online" and not (os.environ.get("WANDB_API_KEY") or _has_netrc_key()):
             mode = "offline"
-        loggers.append(WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir),
-                                   mode=mode, config={**run_config, "revision": info}, log_model=False))
+        wandb_logger = WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir), mode=mode,
+                                   config={**run_config, "revision": info}, log_model=False)
+        # Lightning passes wandb's deprecated `anonymous` setting even when unset, and wandb warns about it
+        wandb_logger._wandb_init.pop("anonymous", None)
+        loggers.append(wandb_logger)
     for logger in loggers[:1] if cfg.local != "none" else []:
         logger.log_hyperparams({"config": run_config, "revision": info})
     return loggers
