@@ -176,9 +176,9 @@ plots:
       x: task
       y: success
       template: bar_horizontal
-  - outputs/checkpoints/controller/logs/version_0/metrics.csv:
+  - outputs/checkpoints/controller/logs/metrics.csv:
       x: step
       y: train/loss
-  - outputs/checkpoints/diffusion/logs/version_0/metrics.csv:
+  - outputs/checkpoints/diffusion/logs/metrics.csv:
       x: step
       y: train/loss

@@ -31,7 +31,7 @@ stages:
     cmd: {py} step.py b.json 3
     outs: [{{b.json: {{persist: true}}}}]
   c:
-    cmd: {py} step.py c.json 0 a.json b.json
+    cmd: {py} step.py c.json 0 a.json b.json && {py} -c "import os; open('exp.txt', 'w').write(os.environ.get('DVC_EXP_NAME', ''))"
     deps: [a.json, b.json]
     outs: [{{c.json: {{persist: true}}}}]
   broken:
@@ -78,6 +78,7 @@ def test_independent_stages_run_side_by_side_and_record_an_experiment(project: P
                                                                 (project / "b.json").read_text()]
     refs = subprocess.run(["git", "for-each-ref", "refs/exps"], capture_output=True, text=True, check=True).stdout
     assert refs.strip(), "no experiment recorded"
+    assert (project / "exp.txt").read_text() == "both"  # the stages' trackers see the experiment's name
     assert plan(project / "dvc.yaml", ["c"]) == []  # everything up to date now
     (project / "src.txt").write_text("two")  # a's dependency changes: a and what follows it are stale, b is not
     assert [s.name for s in plan(project / "dvc.yaml", ["c"])] == ["a", "c"]

@@ -213,7 +213,7 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
                 apply_overrides(a, profile)
             stages = plan(pipeline, [target])
             log.info(f"ablation '{a.name}': {len(stages)} stage(s): {[s.name for s in stages]}")
-            run_stages(stages, jobs, logs / a.name)
+            run_stages(stages, jobs, logs / a.name, a.name)
             subprocess.run(record_command(pipeline, [s.name for s in stages] or [target], a.name), check=True)
             ran.append(a.name)
     except ReproError as exc:

@@ -110,11 +110,13 @@ def _takes_workers(stage: Stage) -> bool:
     return bool(_WORKER_COMMANDS.match(stage.cmd))
 
 
-def run_stages(stages: list[Stage], jobs: int, logs: Path) -> None:
+def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "") -> None:
     """Run ``stages`` as their dependencies allow, ``jobs`` cores' worth at a time (see the module docstring).
 
     When a stage fails nothing more starts; the stages running beside it finish (their work is kept), then the
-    failure is raised, naming the stage and its log."""
+    failure is raised, naming the stage and its log. ``experiment`` names the runs' trackers as ``dvc exp run``
+    does (``DVC_EXP_NAME``)."""
+    env = {**os.environ, "DVC_EXP_NAME": experiment} if experiment else None
     logs.mkdir(parents=True, exist_ok=True)
     waiting = list(stages)
     running: dict[str, tuple[subprocess.Popen, int, float]] = {}
@@ -141,7 +143,7 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path) -> None:
                 cmd = _with_workers(stage.cmd, cores)
                 with open(logs / f"{_file_name(stage.name)}.log", "ab") as out:
                     proc = subprocess.Popen(cmd, shell=True, cwd=stage.wdir, stdout=out, stderr=subprocess.STDOUT,
-                                            start_new_session=True)
+                                            start_new_session=True, env=env)
                 running[stage.name] = (proc, cores, time.monotonic())
                 waiting.remove(stage)
                 free -= cores
@@ -199,7 +201,7 @@ def run(cfg: ReproConfig) -> int:
             print(f"{s.name:<36} after {sorted(s.needs) or '-'}: {s.cmd}")
         return 0
     log.info(f"{len(stages)} stage(s) to run, {cfg.jobs} at a time; outputs in {cfg.logs}/")
-    run_stages(stages, cfg.jobs, Path(cfg.logs))
+    run_stages(stages, cfg.jobs, Path(cfg.logs), cfg.name)
     if cfg.name:
         cmd = record_command(pipeline, [s.name for s in stages] or cfg.targets, cfg.name)
         log.info(f"recording: {shlex.join(cmd[2:])}")

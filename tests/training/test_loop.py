@@ -97,7 +97,7 @@ def test_outputs_checkpoints_and_artifacts(tmp_path: Path) -> None:
     assert metrics["step"] == 12 and "val/loss" in metrics
     assert (tmp_path / "config.yaml").read_text().strip() == "lr: 0.01"
     assert json.loads((tmp_path / "run_info.json").read_text())["stage"] == "test"
-    assert (tmp_path / "logs" / "version_0" / "metrics.csv").is_file()
+    assert (tmp_path / "logs" / "version_0" / "metrics.csv").is_file() and (tmp_path / "logs" / "metrics.csv").is_file()
     assert result.last_checkpoint == (ck / "step-000012.ckpt").resolve()
 
 

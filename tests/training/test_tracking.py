@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime, timezone
+from pathlib import Path
 
 import pytest
 
@@ -21,3 +22,20 @@ def test_run_name_outside_dvc_and_when_set(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.delenv("DVC_EXP_NAME", raising=False)
     assert run_name(TrackingConfig(), "train_controller", NOW) == "train_controller-20250304T050607Z"
     assert run_name(TrackingConfig(run_name="mine"), "train_controller", NOW) == "mine"
+
+
+def test_the_csv_logs_of_a_resumed_run_are_joined_for_the_plots(tmp_path: Path) -> None:
+    from genima.training.tracking import merge_csv_logs
+
+    logs = tmp_path / "logs"
+    (logs / "version_0").mkdir(parents=True)
+    (logs / "version_1").mkdir()
+    (logs / "version_10").mkdir()  # sorted by number, not by name
+    (logs / "version_0" / "metrics.csv").write_text("step,train/loss\n1,5\n2,4\n3,3\n4,2.5\n")
+    (logs / "version_1" / "metrics.csv").write_text("step,train/loss,val/loss\n3,3.1,\n4,2.4,2.6\n5,2\n")
+    (logs / "version_10" / "metrics.csv").write_text("step,train/loss\n6,1.5\n")
+    merged = merge_csv_logs(tmp_path)
+    assert merged == logs / "metrics.csv"
+    assert merged.read_text().splitlines() == ["step,train/loss,val/loss", "1,5,", "2,4,", "3,3.1,", "4,2.4,2.6",
+                                               "5,2,", "6,1.5,"]
+    assert merge_csv_logs(tmp_path / "nothing") is None

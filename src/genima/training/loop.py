@@ -26,7 +26,7 @@ from genima.training.checkpoint_files import remove_leftovers, require_safe
 from genima.training.checkpointing import ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
 from genima.training.config import TrainerConfig
 from genima.training.sampling import StepSampler
-from genima.training.tracking import build_loggers
+from genima.training.tracking import build_loggers, merge_csv_logs
 
 log = get_logger(__name__)
 
@@ -184,6 +184,10 @@ def fit(module: L.LightningModule | Callable[[], L.LightningModule], train_set: 
     trainer = build_trainer(cfg, out_dir, stage, run_config, has_val, extra_callbacks)
     if resume is not None:
         log.info(f"{stage}: resuming from {resume}")
-    trainer.fit(module, datamodule=data, ckpt_path=str(resume) if resume else None)
+    try:
+        trainer.fit(module, datamodule=data, ckpt_path=str(resume) if resume else None)
+    finally:
+        if rank_zero_only.rank == 0:
+            merge_csv_logs(out_dir)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     return FitResult(out_dir, int(trainer.global_step), last_checkpoint(out_dir), metrics)

@@ -1,18 +1,22 @@
 """Experiment tracking: wandb (offline unless the user configured online) plus a local CSV or DVCLive log.
 
-Run names carry the DVC experiment name when running under ``dvc exp run``; the resolved config and the
-git / DVC revision are logged with every run and written to ``out_dir/run_info.json``.
+Run names carry the DVC experiment name when running under ``dvc exp run`` or ``genima repro``; the resolved
+config and the git / DVC revision are logged with every run and written to ``out_dir/run_info.json``. The CSV
+log starts a ``logs/version_N`` folder per (re)start; :func:`merge_csv_logs` joins them into ``logs/metrics.csv``,
+the file ``dvc plots`` reads, so the plots follow a resumed run.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import subprocess
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from genima.fileio import write_json
+from genima.fileio import write_json, write_text
 from genima.training.config import TrackingConfig
 
 
@@ -75,3 +79,29 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
 def _has_netrc_key() -> bool:
     netrc = Path.home() / ".netrc"
     return netrc.is_file() and "api.wandb.ai" in netrc.read_text(errors="ignore")
+
+
+def merge_csv_logs(out_dir: str | Path) -> Path | None:
+    """Join the CSV logs of every (re)start (``logs/version_N/metrics.csv``, oldest first) into
+    ``logs/metrics.csv``: a resumed run logs again the steps after its checkpoint, and the newest sitting's rows
+    replace the older ones from its first logged step on. None when there is no CSV log."""
+    logs = Path(out_dir) / "logs"
+    versions = sorted(logs.glob("version_*/metrics.csv"), key=lambda p: int(p.parent.name.removeprefix("version_")))
+    if not versions:
+        return None
+    rows: list[dict[str, str]] = []
+    fields: list[str] = []
+    for path in versions:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            new = list(reader)
+            fields += [k for k in reader.fieldnames or [] if k not in fields]
+        steps = [int(r["step"]) for r in new if r.get("step", "").isdigit()]
+        if steps:
+            rows = [r for r in rows if int(r.get("step") or 0) < min(steps)]
+        rows += new
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_text(logs / "metrics.csv", out.getvalue())
