@@ -31,7 +31,7 @@ stages:
     cmd: {py} step.py b.json 3
     outs: [{{b.json: {{persist: true}}}}]
   c:
-    cmd: {py} step.py c.json 0 a.json b.json && {py} -c "import os; open('exp.txt', 'w').write(os.environ.get('DVC_EXP_NAME', ''))"
+    cmd: {py} step.py c.json 0 a.json b.json && {py} -c "{exp}"
     deps: [a.json, b.json]
     outs: [{{c.json: {{persist: true}}}}]
   broken:
@@ -55,7 +55,8 @@ def project(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     sh("git", "config", "user.email", "t@example.com")
     sh("git", "config", "user.name", "t")
     sh(sys.executable, "-m", "dvc", "init", "-q")
-    (tmp_path / "dvc.yaml").write_text(PIPELINE.format(py=sys.executable))
+    exp = "import os; open('exp.txt', 'w').write(os.environ.get('DVC_EXP_NAME', ''))"
+    (tmp_path / "dvc.yaml").write_text(PIPELINE.format(py=sys.executable, exp=exp))
     (tmp_path / "src.txt").write_text("one")
     (tmp_path / "step.py").write_text(STEP)
     sh("git", "add", "-A")
