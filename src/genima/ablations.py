@@ -19,8 +19,8 @@ of Genima's evaluation tracks is refused by name before anything trains.
 ``outputs/results/ablations/<name>`` for ``genima report`` (the Fig. 4 chart).
 
 The baseline of every group is the results profile itself (the ``table1`` experiment): execution horizon
-20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT, tiled views and 100
-demonstrations per task.
+20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT, absolute joint actions,
+tiled views and 100 demonstrations per task.
 """
 
 from __future__ import annotations
@@ -79,6 +79,7 @@ ABLATIONS: tuple[Ablation, ...] = (
     _one("stripes", "off", "render.spheres.stripes=false"),
     _one("context", "full", "train_controller.controller.inputs=full_context"),
     _one("controller", "diffusion-policy", "train_controller.controller.backend=diffusion-policy"),
+    *(_one("action_mode", m, f"train_controller.controller.action_mode={m}") for m in ("delta", "end_effector")),
     _one("tiling", "untiled", "render.tiled=false"),
     # Data efficiency (R&D style): the demonstrations' object placements on an even grid over the workspace, and
     # every demonstration trains (no hold-out), as 5 demos per task leave none to spare.

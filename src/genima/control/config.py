@@ -118,6 +118,9 @@ class ControllerConfig:
                          help="genima: spheres over random backgrounds; full_context: spheres over the observation;"
                               " rgb: raw observation (the ACT / Diffusion Policy baselines)")
     chunk_size: int = value(20, ge=1, help="actions per prediction (paper: ACT 20, Diffusion Policy 16)")
+    action_mode: str = choice("absolute", "absolute", "delta", "end_effector",
+                              help="what the 7 arm numbers of an action are: target joints (paper's), each step's "
+                                   "change of them, or the tool centre point's pose through IK (Fig. 4)")
     views: list[str] = subset(list(VIEW_ORDER), *VIEW_ORDER,
                               help="the cameras the controller sees, a subset of the four in view order (paper: "
                                    "all); inference still takes all four views and picks these")

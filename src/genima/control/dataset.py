@@ -19,6 +19,7 @@ import torch
 from torch.utils.data import Dataset
 
 from genima.constants import ACTION_DIM, NUM_JOINTS
+from genima.control.action_modes import encode
 from genima.control.augment import augment_views, build_augment
 from genima.control.config import AugmentConfig
 from genima.data.schema import EpisodeKey, SchemaError
@@ -82,9 +83,11 @@ class ControllerDataset(Dataset):
 
     def __init__(self, root: str | Path, keys: list[EpisodeKey], chunk_size: int,
                  goal_embeddings: dict[str, np.ndarray], augment: AugmentConfig | None = None,
-                 views: list[int] | None = None):
-        """``views``: positions of the views to keep (``controller.views``), default all of the store's."""
+                 views: list[int] | None = None, action_mode: str = "absolute"):
+        """``views``: positions of the views to keep (``controller.views``), default all of the store's;
+        ``action_mode``: how the chunks' actions are expressed (:mod:`genima.control.action_modes`)."""
         self.root = Path(root)
+        self.action_mode = action_mode
         store = open_controller_store(self.root)
         self.episodes, stored_views, self.view_size = index_episodes(store, keys)
         self.views = list(range(stored_views)) if views is None else list(views)
@@ -129,7 +132,10 @@ class ControllerDataset(Dataset):
                 self._store = EpisodeStore(self.root)
             reader = self._store.open(self.episodes[e].key)
             self._readers[e] = reader
-            self._arrays[e] = {n: reader[n][()] for n in ("joint_positions", "gripper_open", "actions")}
+            arrays = {n: reader[n][()] for n in ("joint_positions", "gripper_open", "actions")}
+            if self.action_mode == "end_effector":  # a pose per action, computed once per episode
+                arrays["poses"] = encode(arrays["actions"], arrays["joint_positions"][0], "end_effector")
+            self._arrays[e] = arrays
         return self._readers[e], self._arrays[e]
 
     def __getitem__(self, key: int) -> dict[str, torch.Tensor]:
@@ -140,7 +146,11 @@ class ControllerDataset(Dataset):
         views = torch.from_numpy(reader["views"][t][self.views]).permute(0, 3, 1, 2).float().div_(255.0)
         with draw_randomness(key):
             views = augment_views(views, self._transform)
-        chunk, mask = action_chunk(arrays["actions"], t, self.chunk_size)
+        if self.action_mode == "end_effector":
+            chunk, mask = action_chunk(arrays["poses"], t, self.chunk_size)
+        else:
+            chunk, mask = action_chunk(arrays["actions"], t, self.chunk_size)
+            chunk = encode(chunk, arrays["joint_positions"][t], self.action_mode)
         return {
             "views": views,
             "joints": torch.from_numpy(arrays["joint_positions"][t].astype(np.float32)),

@@ -27,8 +27,13 @@ STAT_NAMES = ("action_mean", "action_std", "action_min", "action_max",
               "state_mean", "state_std", "state_min", "state_max")
 
 
-def compute_stats(store: EpisodeStore, keys: Iterable[EpisodeKey]) -> dict[str, np.ndarray]:
-    """Per-dimension mean/std/min/max of ``actions`` (8) and ``joint_positions`` (7) over every step."""
+def compute_stats(store: EpisodeStore, keys: Iterable[EpisodeKey], action_mode: str = "absolute"
+                  ) -> dict[str, np.ndarray]:
+    """Per-dimension mean/std/min/max of ``actions`` (8, in ``action_mode``: each episode's actions as one chunk
+    from its first joints, :func:`genima.control.action_modes.encode`) and ``joint_positions`` (7) over every
+    step."""
+    from genima.control.action_modes import encode
+
     actions, states = [], []
     for key in keys:
         with store.open(key) as r:
@@ -38,7 +43,7 @@ def compute_stats(store: EpisodeStore, keys: Iterable[EpisodeKey]) -> dict[str, 
         if s.ndim != 2 or s.shape[1] != NUM_JOINTS:
             raise SchemaError(f"{store.root}: episode {key}: 'joint_positions' has shape {s.shape}, "
                               f"expected (T, {NUM_JOINTS})")
-        actions.append(a)
+        actions.append(encode(a, s[0], action_mode))
         states.append(s)
     if not actions:
         raise SchemaError(f"{store.root}: no episodes to compute normalisation statistics from")

@@ -24,6 +24,7 @@ from torch import nn
 
 from genima.config import from_dict, to_dict
 from genima.constants import ACTION_DIM, NUM_JOINTS, VIEW_ORDER
+from genima.control.action_modes import decode
 from genima.control.config import ControllerConfig, view_indices
 from genima.data.language import LanguageEncoder, build_language_encoder
 from genima.errors import GenimaError
@@ -342,12 +343,16 @@ class Controller:
         with ctx:
             out = self.policy.predict(v, torch.from_numpy(joints).to(d), torch.from_numpy(gripper).to(d), lang)
         out = out.float().cpu().numpy().astype(np.float64)
+        mode = self.config.action_mode
+        if mode != "absolute":  # back to target joints, executed from the current ones
+            out = np.stack([decode(chunk, q, mode) for chunk, q in zip(out, joints, strict=True)])
         out[..., NUM_JOINTS] = (out[..., NUM_JOINTS] >= 0.5).astype(np.float64)
         return out
 
     def predict(self, views: np.ndarray | Mapping[str, np.ndarray], joint_positions: np.ndarray,
                 gripper_open: float, goal: str) -> np.ndarray:
-        """The next K actions (K, 8): 7 absolute joint positions + gripper open (1.0) / closed (0.0).
+        """The next K actions (K, 8): 7 absolute joint positions + gripper open (1.0) / closed (0.0), whatever
+        the controller's action mode (its delta or end-effector outputs are converted).
 
         ``views``: (V, s, s, 3) uint8 in the controller's view order, or a dict view name -> (s, s, 3).
         """

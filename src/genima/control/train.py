@@ -63,9 +63,10 @@ def run(cfg: TrainControllerConfig) -> int:
     encoder = build_language_encoder(c.language.encoder, c.language.dim, c.language.clip_model)
     goals = sorted({e.goal for e in index})
     embeddings = dict(zip(goals, encoder.encode(goals), strict=True))
-    stats = compute_stats(store, train_keys)
-    train_set = ControllerDataset(root, train_keys, c.chunk_size, embeddings, c.augment, views)
-    val_set = ControllerDataset(root, val_keys, c.chunk_size, embeddings, None, views) if val_keys else None
+    stats = compute_stats(store, train_keys, c.action_mode)
+    train_set = ControllerDataset(root, train_keys, c.chunk_size, embeddings, c.augment, views, c.action_mode)
+    val_set = (ControllerDataset(root, val_keys, c.chunk_size, embeddings, None, views, c.action_mode)
+               if val_keys else None)
     num_views = train_set.num_views
     log.info(f"train controller ({c.backend}, inputs={c.inputs}): {len(train_keys)} episodes / {len(train_set)} "
              f"windows for training, {len(val_keys)} episodes for validation; views {c.views} of {view_size}px; "
