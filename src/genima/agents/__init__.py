@@ -121,7 +121,8 @@ def agent_needs(name: str) -> frozenset[str]:
 
 
 def build_agent(cfg: Any, checkpoints: Any, trust_checkpoint: bool = False) -> Agent:
-    """The agent ``cfg.agent`` (an :class:`~genima.evaluate.config.EvalConfig`) loaded from ``checkpoints``
+    """The agent ``cfg.agent`` (a config with :class:`~genima.agents.options.AgentOptions`: ``genima eval``'s or
+    ``genima serve``'s) loaded from ``checkpoints``
     (a :class:`~genima.evaluate.checkpoints.CheckpointSet`); refuses checkpoints that do not fit, and pickled
     ones unless ``trust_checkpoint``."""
     return agent_factory(cfg, checkpoints, trust_checkpoint)()

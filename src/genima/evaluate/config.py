@@ -5,17 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from genima.agents import AGENTS
+from genima.agents.options import AgentOptions
 from genima.config import choice, subset, value
 from genima.sim.config import PERTURBATIONS, SimConfig
 
 
 @dataclass
-class EvalConfig:
+class EvalConfig(AgentOptions):
     """``genima eval``: closed-loop success of one agent on simulated tasks (paper §3, Table 1).
 
     Evaluation seeds live in their own space (see :mod:`genima.evaluate.seeds`) and are checked against the
-    seeds of the training demos in ``train_demos``.
-    """
+    seeds of the training demos in ``train_demos``. The keys that load and run the agent are
+    :class:`~genima.agents.options.AgentOptions`'."""
 
     agent: str = choice("genima", *AGENTS, help="the agent evaluated (genima.agents.AGENTS)")
     tasks: list[str] = value(["open_drawer", "push_button", "pick_up_cup"], nonempty=True,
@@ -26,8 +27,6 @@ class EvalConfig:
     shard: str = value("", help="i/n: run only every n-th episode from the i-th, into the shared out_dir (several "
                                 "machines, e.g. a SLURM array); '' = all")
     out_dir: str = "outputs/eval/genima"
-    diffusion_checkpoint: str = "outputs/checkpoints/diffusion"
-    controller_checkpoint: str = "outputs/checkpoints/controller"
     execution_horizon: int = value(20, ge=1, help="actions executed from each chunk before re-querying (paper: 20)")
     sim: SimConfig = field(default_factory=SimConfig)
     perturb: list[str] = subset([], *PERTURBATIONS, help="scene perturbations (paper Fig. 5), added to sim.perturb")
@@ -36,16 +35,6 @@ class EvalConfig:
                              help="demos the models were trained on: evaluation refuses seeds they used ('' = skip)")
     videos: int = value(2, ge=0, help="episodes per task saved as mp4 with the drawn targets, and their target PNGs")
     retry_errors: bool = False  # on resume, run episodes recorded as errors again
-    device: str = choice("cpu", "cpu", "cuda", "auto", help="auto: cuda when a GPU is present")
-    precision: str = choice("fp32", "fp32", "bf16", "auto",
-                            help="inference precision of the diffusion agent and the controller; auto: bf16 on a "
-                                 "GPU that supports it, else fp32 (bf16 is slow on CPUs without AMX)")
-    diffusion_steps: int = value(0, ge=0, help="sampling steps of the diffusion agent; 0 = the checkpoint's default")
-    temporal_ensemble: bool = value(False, help="ACT's temporal ensembling: query every step and execute the "
-                                    "weighted average of every chunk's action for it (paper appendix: off)")
-    ensemble_m: float = value(0.01, ge=0.0, help="temporal ensembling weight w_i = exp(-m * i) (ACT)")
-    trust_checkpoint: bool = value(False, help="also read an older genima's pickled checkpoints (unpickling can run "
-                                             "code: only files you trust; `genima checkpoint convert` rewrites them)")
     via_server: bool = value(False, help="run the agent behind `genima serve` on loopback, the simulator as its "
                                          "client (the real-robot path; the same results as in process)")
     label: str = value("", help="column name in the report; default: the agent name (+ perturbations)")
