@@ -110,31 +110,33 @@ def perturbation_drops(drops: list[PerturbationDrop], path: Path) -> Path:
 def scaling(points: list[ScalingPoint], path: Path) -> Path:
     """Drawn-target error (median px, and mm after the kinematic fit where measured) and Genima's success
     against the pixel model's training CPU minutes, one series per view size."""
-    fig, (err_ax, ok_ax) = plt.subplots(1, 2, figsize=(8.4, 3.2))
+    fig, (err_ax, mm_ax, ok_ax) = plt.subplots(1, 3, figsize=(11.5, 3.3))
     errors = [q for q in points if q.kind == "error" and q.cpu_minutes is not None]
     for j, size in enumerate(sorted({q.view_size for q in errors}, key=str)):
         series = sorted((q for q in errors if q.view_size == size), key=lambda q: q.cpu_minutes)
         err_ax.plot([q.cpu_minutes for q in series], [q.median_px for q in series], "o-", color=PALETTE[j],
-                    label=f"{size} px views: median px")
+                    label=f"{size} px views")
         mm = [q for q in series if q.median_mm is not None]
-        if mm:
-            twin = err_ax.twinx()
-            twin.plot([q.cpu_minutes for q in mm], [q.median_mm for q in mm], "s--", color=PALETTE[j + 3],
-                      label=f"{size} px views: gripper mm after the fit")
-            twin.set_ylabel("gripper error after the fit (mm)")
-            twin.legend(frameon=False, fontsize=7, loc="upper center")
-    err_ax.set(xlabel="pixel model training (CPU minutes)", ylabel="median sphere-centre error (px)")
-    err_ax.set_xscale("log", base=2)
-    err_ax.legend(frameon=False, fontsize=7)
+        mm_ax.plot([q.cpu_minutes for q in mm], [q.median_mm for q in mm], "s-", color=PALETTE[j],
+                   label=f"{size} px views")
+    err_ax.set_ylabel("median sphere-centre error (px)")
+    mm_ax.set_ylabel("gripper error after the fit (mm)")
+    for ax in (err_ax, mm_ax):
+        ax.set_xlabel("pixel model training (CPU minutes)")
+        ax.set_xscale("log", base=2)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend(frameon=False, fontsize=7)
     success = sorted((q for q in points if q.kind == "success" and q.cpu_minutes is not None),
                      key=lambda q: q.cpu_minutes)
     ok_ax.plot([q.cpu_minutes for q in success], [100 * q.success for q in success], "o-", color=PALETTE[1])
     ok_ax.set_xscale("log", base=2)
     ok_ax.set_xlabel("pixel model training (CPU minutes)")
     _success_axis(ok_ax, "Genima success (%)")
-    for ax in (err_ax, ok_ax):
+    for ax in (err_ax, mm_ax, ok_ax):
         ax.spines[["top", "right"]].set_visible(False)
     fig.suptitle("Scaling with the pixel model's training compute", fontsize=10)
+    fig.tight_layout()
     return _save(fig, path)
 
 
