@@ -137,12 +137,12 @@ def check(ablation: Ablation, tracked: set[str], profile: Path = PROFILE) -> Non
                                 f"{TARGET} in {PIPELINE} (tracked: {sorted(tracked)})")
 
 
-def queue_command(ablation: Ablation, queued: bool = True, pipeline: Path = PIPELINE, profile: Path = PROFILE,
+def queue_command(ablation: Ablation, pipeline: Path = PIPELINE, profile: Path = PROFILE,
                   target: str = TARGET) -> list[str]:
-    """The ``dvc exp run`` command of one ablation (``queued``: put in the run queue)."""
+    """The ``dvc exp run --queue`` command that puts one ablation in DVC's run queue."""
     sets = [arg for o in ablation.all_overrides() for arg in ("-S", f"{profile}:{o}")]
-    return [sys.executable, "-m", "dvc", "exp", "run", *(["--queue"] if queued else []), "--name", ablation.name,
-            f"{pipeline}:{target}", *sets]
+    return [sys.executable, "-m", "dvc", "exp", "run", "--queue", "--name", ablation.name, f"{pipeline}:{target}",
+            *sets]
 
 
 def _git(*args: str) -> str:
