@@ -202,16 +202,15 @@ def perturbation_drops(groups: dict[str, dict[str, Run]]) -> list[PerturbationDr
                 continue
             pairs = [(outcome[r["task"], r["seed"]], bool(r["success"]), r["task"]) for r in run.episodes()
                      if (r["task"], r["seed"]) in outcome]
-            if not pairs:
-                continue
-            tasks = sorted({t for _, _, t in pairs})
-
-            def mean_rate(i: int, pairs: list[tuple[bool, bool, str]] = pairs, tasks: list[str] = tasks) -> float:
-                return sum(sum(p[i] for p in pairs if p[2] == t) / sum(p[2] == t for p in pairs)
-                           for t in tasks) / len(tasks)
-
-            drops.append(PerturbationDrop(agent, cat, mean_rate(0), mean_rate(1), len(pairs)))
+            if pairs:
+                drops.append(PerturbationDrop(agent, cat, _task_mean(pairs, 0), _task_mean(pairs, 1), len(pairs)))
     return drops
+
+
+def _task_mean(pairs: list[tuple[bool, bool, str]], i: int) -> float:
+    """The success rate of column ``i`` of (unperturbed, perturbed, task) pairs, averaged over the tasks."""
+    tasks = sorted({t for _, _, t in pairs})
+    return sum(sum(p[i] for p in pairs if p[2] == t) / sum(p[2] == t for p in pairs) for t in tasks) / len(tasks)
 
 
 def spatial_runs(runs: list[Run]) -> list[Run]:
