@@ -159,7 +159,7 @@ stages:
       - outputs/eval/genima
       - outputs/eval/act_baseline
       - outputs/eval_targets
-      - src/genima/evaluate
+      - src/genima/report
     params:
       - report
     outs:

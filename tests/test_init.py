@@ -27,6 +27,7 @@ LAYERS: list[set[str]] = [
     {"agents"},
     {"serve"},
     {"evaluate"},
+    {"report"},
     {"bench", "quickstart", "repro"},
     {"sections"},
     {"ablations"},

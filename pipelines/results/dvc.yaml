@@ -223,7 +223,7 @@ stages:
   report:
     wdir: ../..
     cmd: genima report --config ${P}
-    deps: [outputs/results/eval, outputs/results/eval_targets, outputs/results/scaling, src/genima/evaluate]
+    deps: [outputs/results/eval, outputs/results/eval_targets, outputs/results/scaling, src/genima/report]
     params:
       - ${P}: [report]
     outs:

@@ -42,7 +42,7 @@ COMMANDS: tuple[Command, ...] = (
     Command(("eval",), "eval", "genima.evaluate.rollout:run", "closed-loop evaluation of an agent in simulation"),
     Command(("eval", "targets"), "eval_targets", "genima.diffusion.eval_targets:run",
             "accuracy of drawn target spheres on held-out frames"),
-    Command(("report",), "report", "genima.evaluate.report:run", "Markdown/HTML report of evaluation results"),
+    Command(("report",), "report", "genima.report.page:run", "Markdown/HTML report of evaluation results"),
     *(Command(("ablations", what), "ablations", f"genima.ablations:run_{what}", help)
       for what, help in (("list", "the paper's Fig. 4 ablations and their overrides"),
                          ("run", "check the ablations, then run one DVC experiment each, resumably"),

@@ -15,8 +15,9 @@ from genima.bench.config import BenchConfig
 from genima.config import ConfigError, load_section
 from genima.control.config import TrainControllerConfig
 from genima.diffusion.config import EvalTargetsConfig, TrainDiffusionConfig
-from genima.evaluate.config import AblationsConfig, EvalConfig, ReportConfig
+from genima.evaluate.config import AblationsConfig, EvalConfig
 from genima.quickstart import QuickstartConfig
+from genima.report.config import ReportConfig
 from genima.repro import ReproConfig
 from genima.rig.config import RigFromSimConfig
 from genima.serve.config import ServeConfig

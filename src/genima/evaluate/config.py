@@ -1,4 +1,4 @@
-"""Configs of `genima eval` and `genima report`."""
+"""Configs of `genima eval` and `genima ablations`."""
 
 from __future__ import annotations
 
@@ -40,19 +40,6 @@ class EvalConfig(AgentOptions):
     label: str = value("", help="column name in the report; default: the agent name (+ perturbations)")
     ablation: str = value("", help="ablation group this run belongs to in the report (e.g. execution_horizon)")
     ablation_value: str = value("", help="the value of the ablated setting in this run (e.g. 10)")
-
-
-@dataclass
-class ReportConfig:
-    """``genima report``: Markdown/HTML pages, dvc metrics and plots files from evaluation folders."""
-
-    results: list[str] = value(["outputs/eval"], help="eval folders, or folders searched for eval_info.json")
-    out_dir: str = "outputs/report"
-    target_accuracy: list[str] = value(["outputs/eval_targets"],
-                                       help="`genima eval targets` outputs (target_accuracy.json) shown if present")
-    title: str = "genima evaluation report"
-    scaling: list[str] = value([], help="folders of the scaling measurements: `genima eval targets` and Genima "
-                                        "evaluations of single diffusion checkpoints (the compute axis)")
 
 
 @dataclass

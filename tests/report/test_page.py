@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from genima.evaluate.config import ReportConfig
 from genima.evaluate.metrics import aggregate
-from genima.evaluate.report import run as report
-from genima.evaluate.results import Table, find_runs
 from genima.fileio import write_json
+from genima.report.config import ReportConfig
+from genima.report.page import run as report
+from genima.report.results import Table, find_runs
 
 
 def make_run(root: Path, name: str, agent: str, rates: dict[str, tuple[int, int]], perturb=(), ablation="",
@@ -96,7 +96,7 @@ def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
 def test_report_refuses_missing_results(tmp_path):
     import pytest
 
-    from genima.evaluate.results import ResultsError
+    from genima.report.results import ResultsError
 
     with pytest.raises(ResultsError, match=r"no eval_info\.json"):
         report(ReportConfig(results=[str(tmp_path)], out_dir=str(tmp_path / "r")))

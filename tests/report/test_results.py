@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from genima.evaluate.metrics import aggregate
-from genima.evaluate.results import find_runs, perturbation_drops, perturbation_groups
 from genima.fileio import write_json
+from genima.report.results import find_runs, perturbation_drops, perturbation_groups
 
 
 def _run(root: Path, name: str, agent: str, outcomes: dict[str, list[bool]], perturb: tuple[str, ...] = (),

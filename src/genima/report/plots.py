@@ -12,9 +12,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from genima.evaluate.results import PerturbationDrop, Run, Table
-from genima.evaluate.scaling import ScalingPoint
 from genima.fileio import atomic_path
+from genima.report.results import PerturbationDrop, Run, Table
+from genima.report.scaling import ScalingPoint
 
 PALETTE = ["#3b6ea8", "#e07b39", "#5a9e55", "#c2464b", "#8267b3", "#8c6d5a", "#d17fb8", "#7f7f7f"]
 

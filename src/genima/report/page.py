@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from genima.config import save_resolved_config
-from genima.evaluate import plots
-from genima.evaluate.config import ReportConfig
-from genima.evaluate.report_tables import Section, drop_section, hallucination_section, scaling_section
-from genima.evaluate.results import (
+from genima.fileio import atomic_path, write_json, write_text
+from genima.log import get_logger
+from genima.report import plots
+from genima.report.config import ReportConfig
+from genima.report.results import (
     Run,
     Table,
     ablation_groups,
@@ -34,9 +35,8 @@ from genima.evaluate.results import (
     spatial_runs,
     timing_rows,
 )
-from genima.evaluate.scaling import error_points, extrapolate, success_points
-from genima.fileio import atomic_path, write_json, write_text
-from genima.log import get_logger
+from genima.report.scaling import error_points, extrapolate, success_points
+from genima.report.tables import Section, drop_section, hallucination_section, scaling_section
 
 log = get_logger("genima.report")
 
@@ -206,7 +206,7 @@ def render_html(table: Table, figures: dict[str, str], timings: list[dict[str, A
                 title: str = "genima evaluation report", sections: list[Section] | None = None) -> str:
     from jinja2 import Environment, PackageLoader, select_autoescape
 
-    env = Environment(loader=PackageLoader("genima.evaluate", "templates"), autoescape=select_autoescape(["html"]))
+    env = Environment(loader=PackageLoader("genima.report", "templates"), autoescape=select_autoescape(["html"]))
     rows = []
     for i, task in enumerate(table.rows):
         cells = []

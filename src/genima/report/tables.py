@@ -8,8 +8,8 @@ import statistics
 from dataclasses import dataclass, field
 from typing import Any
 
-from genima.evaluate.results import PerturbationDrop, Run
-from genima.evaluate.scaling import ScalingPoint
+from genima.report.results import PerturbationDrop, Run
+from genima.report.scaling import ScalingPoint
 
 
 @dataclass(frozen=True)

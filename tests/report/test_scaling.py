@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from genima.evaluate.results import find_runs
-from genima.evaluate.scaling import ScalingPoint, checkpoint_compute, error_points, extrapolate, success_points
 from genima.fileio import write_json
+from genima.report.results import find_runs
+from genima.report.scaling import ScalingPoint, checkpoint_compute, error_points, extrapolate, success_points
 
 
 def _training(root: Path, minutes: dict[int, float]) -> Path:

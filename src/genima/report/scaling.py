@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from genima.evaluate.results import Run
 from genima.fileio import read_json
+from genima.report.results import Run
 
 
 @dataclass(frozen=True)
