@@ -164,9 +164,12 @@ stages:
       - report
     outs:
       - outputs/report
+    metrics:
+      # git-tracked (committed: a known-good run of the tiny profile), so `dvc metrics diff` compares with it
+      - metrics.json:
+          cache: false
 
 metrics:
-  - outputs/report/metrics.json
   - outputs/checkpoints/diffusion/metrics.json
   - outputs/checkpoints/controller/metrics.json
   - outputs/eval_targets/target_accuracy.json

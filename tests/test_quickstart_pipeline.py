@@ -71,6 +71,7 @@ def test_quickstart_runs_the_pipeline_and_dvc_tracks_params(tmp_path: Path) -> N
     assert (report / "report.html").is_file() and (report / "report.md").is_file()
     metrics = json.loads((report / "metrics.json").read_text())
     assert {"expert", "oracle", "genima", "act"} <= set(metrics), metrics
+    assert json.loads((repo / "metrics.json").read_text()) == metrics  # the git-tracked copy `dvc metrics` reads
     assert _stale_stages(repo) == set()
     times = json.loads((repo / "outputs" / "pipeline_times.json").read_text())
     ran = {s["stage"]: s for s in times["stages"]}

@@ -64,7 +64,9 @@ def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
                                               "centre_error_px": {"median": 0.6, "p90": 2.5},
                                               "per_link": {"tcp": {"centre_error_px": {"median": 0.4}}}})
     out = tmp_path / "report"
-    assert report(ReportConfig(results=[str(res)], out_dir=str(out), target_accuracy=[str(acc)])) == 0
+    tracked = tmp_path / "metrics.json"
+    assert report(ReportConfig(results=[str(res)], out_dir=str(out), target_accuracy=[str(acc)],
+                               metrics_file=str(tracked))) == 0
 
     md = (out / "report.md").read_text()
     # Table 1 layout: tasks as rows, the main agents as columns, best in bold; perturbed runs are not columns.
@@ -80,6 +82,7 @@ def test_report_writes_pages_figures_and_files_dvc_reads(tmp_path):
     # dvc metrics: nested numbers; dvc plots: flat records in JSON and CSV.
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["genima"]["open_drawer"] == 0.8 and metrics["act"]["mean"] == 0.55
+    assert json.loads(tracked.read_text()) == metrics  # the git-tracked copy for `dvc metrics diff`
     pert = json.loads((out / "plots" / "perturbations.json").read_text())
     assert {"perturbation": "lighting", "agent": "act", "success": 20.0} in pert
     assert {"perturbation": "none", "agent": "act", "success": 55.0} in pert

@@ -16,5 +16,7 @@ class ReportConfig:
     target_accuracy: list[str] = value(["outputs/eval_targets"],
                                        help="`genima eval targets` outputs (target_accuracy.json) shown if present")
     title: str = "genima evaluation report"
+    metrics_file: str = value("", help="also write metrics.json here: a git-tracked `dvc metrics` file (cache: "
+                                       "false), so `dvc metrics diff` compares a run with the committed one")
     scaling: list[str] = value([], help="folders of the scaling measurements: `genima eval targets` and Genima "
                                         "evaluations of single diffusion checkpoints (the compute axis)")

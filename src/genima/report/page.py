@@ -6,7 +6,9 @@
   agents, best of each row in bold, mean over tasks last), a per-task bar chart, the perturbation chart
   (Fig. 5) and ablation plots (Fig. 4) when such runs exist, time per episode spent in each part, sample
   drawn target images and links to rollout videos (copied into ``OUT/media`` so the folder is portable);
-* ``metrics.json``: ``{run label: {task: success rate, ..., "mean": ...}}``, read by ``dvc metrics show``;
+* ``metrics.json``: ``{run label: {task: success rate, ..., "mean": ...}}``, read by ``dvc metrics show``
+  (also written to ``metrics_file`` when set: the root pipeline's git-tracked ``metrics.json``, which holds a
+  known-good tiny run, so that ``dvc metrics diff`` compares a user's run with it);
 * ``plots/*.json`` and ``plots/*.csv``: flat records for ``dvc plots show`` (``success_by_task``,
   ``perturbations``, ``ablation_<name>``) and ``plots/*.png`` figures.
 """
@@ -275,6 +277,8 @@ def run(cfg: ReportConfig) -> int:
         m[f"targets/{a['name']}"] = {k: a[k] for k in ("detection_rate", "median_px", "gripper_accuracy")
                                      if isinstance(a[k], (int, float))}
     write_json(out_dir / "metrics.json", m)
+    if cfg.metrics_file:
+        write_json(Path(cfg.metrics_file), m)
     timings = timing_rows(runs)
     media = collect_media(runs, out_dir)
     write_text(out_dir / "report.md", markdown(table, figures, timings, media, runs, accuracy, cfg.title, sections))
