@@ -220,6 +220,59 @@ stages:
       outs:
         - outputs/results/scaling/genima/${item}: {persist: true}
 
+  # Scaling with view resolution at equal compute: the pixel model drawing 128-px views (unshuffle 8: the same
+  # 32 x 32 token grid, the same steps and about the same CPU minutes as the 64-px model's), its drawings
+  # downsampled for the same 64-px controller.
+  render_128px:
+    foreach:
+      train: {section: render, demos: outputs/results/demos/train}
+      val: {section: render_val, demos: outputs/results/demos/val}
+    do:
+      wdir: ../..
+      cmd: >-
+        genima render --section ${item.section} ${O} view_size=128 'variants=[diffusion]'
+        out_dir=outputs/results/resolution/targets_${key}
+      deps: ["${item.demos}", src/genima/targets]
+      params:
+        - ${P}: ["${item.section}", render]
+      outs:
+        - outputs/results/resolution/targets_${key}: {persist: true}
+
+  train_128px:
+    wdir: ../..
+    cmd: >-
+      genima train diffusion --config ${P} --section train_diffusion data=outputs/results/resolution/targets_train
+      out_dir=outputs/results/resolution/diffusion diffusion.pixel.unshuffle=8
+    deps: [outputs/results/resolution/targets_train, src/genima/diffusion, src/genima/training]
+    params:
+      - ${P}: [train_diffusion, render.K]
+    outs:
+      - outputs/results/resolution/diffusion: {persist: true}
+
+  scaling_128px_targets:
+    wdir: ../..
+    cmd: >-
+      genima eval targets --config ${P} data=outputs/results/resolution/targets_val
+      checkpoint=outputs/results/resolution/diffusion out_dir=outputs/results/scaling/targets/128px
+    deps: [outputs/results/resolution/targets_val, outputs/results/demos/val, outputs/results/resolution/diffusion,
+           src/genima/diffusion]
+    params:
+      - ${P}: [eval_targets]
+    outs:
+      - outputs/results/scaling/targets/128px
+
+  scaling_128px_genima:
+    wdir: ../..
+    cmd: >-
+      genima eval ${O} agent=genima videos=0 diffusion_checkpoint=outputs/results/resolution/diffusion
+      'label=genima (128-px drawings)' out_dir=outputs/results/scaling/genima/128px
+    deps: [outputs/results/checkpoints/controller, outputs/results/resolution/diffusion, src/genima/evaluate,
+           src/genima/agents]
+    params:
+      - ${P}: [eval]
+    outs:
+      - outputs/results/scaling/genima/128px: {persist: true}
+
   report:
     wdir: ../..
     cmd: genima report --config ${P}

@@ -20,10 +20,12 @@ def _training(root: Path, minutes: dict[int, float]) -> Path:
     return out
 
 
-def _genima(root: Path, name: str, diffusion: str, rate: float, per_checkpoint: dict | None = None) -> None:
+def _genima(root: Path, name: str, diffusion: str, rate: float, per_checkpoint: dict | None = None,
+            view_size: int = 64) -> None:
     write_json(root / name / "eval_info.json", {
         "label": name, "agent": "genima", "tasks": {"a": {"success_rate": rate, "episodes": 60}},
         "mean_success_rate": rate, "episodes": 60, "per_checkpoint": per_checkpoint,
+        "agent_info": {k: {"diffusion_view_size": view_size} for k in (per_checkpoint or {"default": 0})},
         "config": {"diffusion_checkpoint": diffusion, "sim": {"region": "all"}}})
 
 
@@ -42,9 +44,13 @@ def test_points_join_each_checkpoint_with_its_training_cpu_minutes(tmp_path: Pat
     per = {"step-001000+step-000300": {"mean_success_rate": 0.3, "episodes": 60},
            "step-002000+step-000400": {"mean_success_rate": 0.4, "episodes": 60}}
     _genima(runs_dir, "three", str(train), 0.35, per)
+    large = _training(tmp_path / "128", {2000: 41.0})
+    _genima(runs_dir, "large", str(large / "checkpoints" / "step-002000"), 0.5, view_size=128)
     success = success_points(find_runs([runs_dir]))
-    assert [(q.step, q.cpu_minutes, q.success) for q in success] == [(500, 10.0, 0.2), (1000, 20.0, 0.3),
-                                                                      (2000, 40.0, 0.4)]
+    assert [(q.step, q.cpu_minutes, q.view_size, q.success) for q in success] == [
+        (500, 10.0, 64, 0.2), (1000, 20.0, 64, 0.3), (2000, 40.0, 64, 0.4), (2000, 41.0, 128, 0.5)]
+    fit = extrapolate(success, 0.8)  # over the 64-px series only: the view size with the most points
+    assert fit["view_size"] == 64 and fit["points"] == 3 and fit["per_doubling"] == pytest.approx(0.1)
 
 
 def test_a_checkpoint_without_recorded_cpu_time_has_none() -> None:

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -107,34 +108,40 @@ def perturbation_drops(drops: list[PerturbationDrop], path: Path) -> Path:
     return _save(fig, path)
 
 
+def _by_view_size(ax: Any, points: list[ScalingPoint], sizes: list[int | None],
+                  value: Callable[[ScalingPoint], float | None], marker: str) -> None:
+    """One line per view size of ``value`` against CPU minutes, coloured by the size's place in ``sizes``."""
+    for size in sorted({q.view_size for q in points}, key=str):
+        series = sorted((q for q in points if q.view_size == size and value(q) is not None),
+                        key=lambda q: q.cpu_minutes)
+        if series:
+            ax.plot([q.cpu_minutes for q in series], [value(q) for q in series], marker,
+                    color=PALETTE[sizes.index(size)], label=f"{size} px views")
+
+
 def scaling(points: list[ScalingPoint], path: Path) -> Path:
-    """Drawn-target error (median px, and mm after the kinematic fit where measured) and Genima's success
-    against the pixel model's training CPU minutes, one series per view size."""
+    """Drawn-target error (median px at the model's own view size, and mm after the kinematic fit where
+    measured) and Genima's success against the pixel model's training CPU minutes, one series per view size."""
     fig, (err_ax, mm_ax, ok_ax) = plt.subplots(1, 3, figsize=(11.5, 3.3))
-    errors = [q for q in points if q.kind == "error" and q.cpu_minutes is not None]
-    for j, size in enumerate(sorted({q.view_size for q in errors}, key=str)):
-        series = sorted((q for q in errors if q.view_size == size), key=lambda q: q.cpu_minutes)
-        err_ax.plot([q.cpu_minutes for q in series], [q.median_px for q in series], "o-", color=PALETTE[j],
-                    label=f"{size} px views")
-        mm = [q for q in series if q.median_mm is not None]
-        mm_ax.plot([q.cpu_minutes for q in mm], [q.median_mm for q in mm], "s-", color=PALETTE[j],
-                   label=f"{size} px views")
+    timed = [q for q in points if q.cpu_minutes is not None]
+    sizes = sorted({q.view_size for q in timed}, key=str)
+    errors = [q for q in timed if q.kind == "error"]
+    _by_view_size(err_ax, errors, sizes, lambda q: q.median_px, "o-")
+    _by_view_size(mm_ax, errors, sizes, lambda q: q.median_mm, "s-")
+    _by_view_size(ok_ax, [q for q in timed if q.kind == "success"], sizes,
+                  lambda q: None if q.success is None else 100 * q.success, "o-")
     err_ax.set_ylabel("median sphere-centre error (px)")
     mm_ax.set_ylabel("gripper error after the fit (mm)")
     for ax in (err_ax, mm_ax):
-        ax.set_xlabel("pixel model training (CPU minutes)")
-        ax.set_xscale("log", base=2)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-        ax.legend(frameon=False, fontsize=7)
-    success = sorted((q for q in points if q.kind == "success" and q.cpu_minutes is not None),
-                     key=lambda q: q.cpu_minutes)
-    ok_ax.plot([q.cpu_minutes for q in success], [100 * q.success for q in success], "o-", color=PALETTE[1])
-    ok_ax.set_xscale("log", base=2)
-    ok_ax.set_xlabel("pixel model training (CPU minutes)")
     _success_axis(ok_ax, "Genima success (%)")
     for ax in (err_ax, mm_ax, ok_ax):
+        ax.set_xlabel("pixel model training (CPU minutes)")
+        ax.set_xscale("log", base=2)
         ax.spines[["top", "right"]].set_visible(False)
+        if ax.lines:
+            ax.legend(frameon=False, fontsize=7)
     fig.suptitle("Scaling with the pixel model's training compute", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)

@@ -65,16 +65,18 @@ def error_points(paths: list[str | Path]) -> list[ScalingPoint]:
             fitted = (acc.get("fit_error_mm") or {}).get("gripper") or {}
             points.append(ScalingPoint("error", step, minutes, acc.get("view_size"), centre.get("median"),
                                        centre.get("p90"), fitted.get("median"), source=str(f.parent)))
-    return sorted(points, key=lambda q: q.step)
+    return sorted(points, key=lambda q: (q.view_size or 0, q.step))
 
 
-def _diffusion_folders(run: Run) -> list[tuple[Path, float, int]]:
-    """(diffusion checkpoint, success rate, episodes) for each checkpoint a Genima run drew with."""
+def _diffusion_folders(run: Run) -> list[tuple[Path, float, int, int | None]]:
+    """(diffusion checkpoint, success rate, episodes, its view size) for each checkpoint a Genima run drew
+    with."""
     info = run.info
+    sizes = {name: entry.get("diffusion_view_size") for name, entry in (info.get("agent_info") or {}).items()}
     per = info.get("per_checkpoint")
     if per:  # several checkpoint sets: "step-004000+step-002500" names the diffusion step first
         base = Path(str((info.get("config") or {}).get("diffusion_checkpoint", ""))) / "checkpoints"
-        return [(base / name.split("+")[0], float(r["mean_success_rate"]), int(r["episodes"]))
+        return [(base / name.split("+")[0], float(r["mean_success_rate"]), int(r["episodes"]), sizes.get(name))
                 for name, r in per.items()]
     given = (info.get("config") or {}).get("diffusion_checkpoint")
     if not given:
@@ -87,7 +89,7 @@ def _diffusion_folders(run: Run) -> list[tuple[Path, float, int]]:
             folder = find_checkpoint(folder).resolve()
         except FileNotFoundError:  # moved or deleted since: the run has no compute to report
             return []
-    return [(folder, float(info["mean_success_rate"]), int(info["episodes"]))]
+    return [(folder, float(info["mean_success_rate"]), int(info["episodes"]), next(iter(sizes.values()), None))]
 
 
 def success_points(runs: list[Run]) -> list[ScalingPoint]:
@@ -96,25 +98,28 @@ def success_points(runs: list[Run]) -> list[ScalingPoint]:
     for run in runs:
         if run.agent != "genima" or run.perturb or run.region != "all" or run.ablation:
             continue
-        for folder, rate, episodes in _diffusion_folders(run):
+        for folder, rate, episodes, size in _diffusion_folders(run):
             if not folder.name.startswith("step-"):
                 continue
             step, minutes = checkpoint_compute(folder)
-            points.append(ScalingPoint("success", step, minutes, success=rate, episodes=episodes,
+            points.append(ScalingPoint("success", step, minutes, size, success=rate, episodes=episodes,
                                        source=str(run.path)))
-    return sorted(points, key=lambda q: q.step)
+    return sorted(points, key=lambda q: (q.view_size or 0, q.step))
 
 
 def extrapolate(points: list[ScalingPoint], target: float) -> dict[str, Any] | None:
-    """Least-squares line of success against log2(CPU minutes) over the success points, and the CPU minutes
-    at which it reaches ``target``; None with fewer than two points at different compute."""
-    xs = [(math.log2(q.cpu_minutes), q.success) for q in points
-          if q.kind == "success" and q.cpu_minutes and q.success is not None]
+    """Least-squares line of success against log2(CPU minutes) over the success points of one view size (the
+    one with the most points), and the CPU minutes at which it reaches ``target``; None with fewer than two
+    points at different compute."""
+    measured = [q for q in points if q.kind == "success" and q.cpu_minutes and q.success is not None]
+    sizes = [q.view_size for q in measured]
+    size = max(sizes, key=sizes.count) if sizes else None
+    xs = [(math.log2(q.cpu_minutes), q.success) for q in measured if q.view_size == size]
     if len({x for x, _ in xs}) < 2:
         return None
     n = len(xs)
     mx, my = sum(x for x, _ in xs) / n, sum(y for _, y in xs) / n
     slope = sum((x - mx) * (y - my) for x, y in xs) / sum((x - mx) ** 2 for x, _ in xs)
-    fit = {"per_doubling": slope, "intercept": my - slope * mx, "target": target, "points": n}
+    fit = {"per_doubling": slope, "intercept": my - slope * mx, "target": target, "points": n, "view_size": size}
     fit["cpu_minutes_at_target"] = (2 ** ((target - fit["intercept"]) / slope)) if slope > 0 else None
     return fit

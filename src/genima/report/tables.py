@@ -59,7 +59,8 @@ def scaling_section(points: list[ScalingPoint], fit: dict[str, Any] | None) -> S
     note = "CPU minutes: the pixel model's training process (user + system) up to that checkpoint."
     if fit is not None:
         at = fit["cpu_minutes_at_target"]
-        note += (f" Least-squares line over {fit['points']} success points: {100 * fit['per_doubling']:+.1f} points "
+        note += (f" Least-squares line over {fit['points']} success points at {fit['view_size']} px: "
+                 f"{100 * fit['per_doubling']:+.1f} points "
                  f"per doubling of compute; it reaches {100 * fit['target']:.0f} % (the oracle) "
                  + (f"at about {at:,.0f} CPU minutes ({at / 60:,.1f} CPU hours)." if at else "never (no gain).")
                  + " A straight line in log-compute, extrapolated: an order of magnitude, not a prediction.")
