@@ -21,10 +21,11 @@ git worktree add --detach "$OUT/rev-src" "$REV" >/dev/null
 trap 'git worktree remove --force "$OUT/rev-src" 2>/dev/null || true' EXIT
 declare -A CONTROLLER=([oracle]=$R/checkpoints/controller [genima]=$R/checkpoints/controller
                        [act]=$R/checkpoints/act_baseline [diffusion-policy]=$R/checkpoints/dp_baseline
-                       [susie]=$R/checkpoints/act_baseline [geometric]=$R/demos/train)
+                       [susie]=$R/checkpoints/act_baseline [geometric]=$R/demos/train
+                       [expert]=$R/demos/train)
 declare -A DIFFUSION=([oracle]=$R/demos/train [genima]=$R/checkpoints/diffusion [act]=$R/demos/train
                       [diffusion-policy]=$R/demos/train [susie]=$R/checkpoints/susie
-                      [geometric]=$R/checkpoints/diffusion)
+                      [geometric]=$R/checkpoints/diffusion [expert]=$R/demos/train)
 for side in rev ours; do
   src=$([[ $side == rev ]] && echo "$OUT/rev-src/src" || echo src)
   echo "same_results: $side ($([[ $side == rev ]] && echo "$REV" || echo workspace)): controller training, 10 steps"
@@ -49,8 +50,10 @@ differences = []
 rev, ours = (load_file(out / s / "controller/checkpoints/last/model.safetensors") for s in ("rev", "ours"))
 if rev.keys() != ours.keys() or any(not rev[k].equal(ours[k]) for k in rev):
     differences.append("controller weights after 10 steps")
+compared = 0
 for folder in sorted((out / "rev").glob("eval-*")):
-    for episode in sorted(folder.glob("episodes/*/*/*.json")):
+    for episode in sorted(folder.glob("episodes/**/*.json")):
+        compared += 1
         mine = out / "ours" / episode.relative_to(out / "rev")
         keys = ("success", "steps", "queries", "reason")
         a = json.loads(episode.read_text())
@@ -58,6 +61,9 @@ for folder in sorted((out / "rev").glob("eval-*")):
         if any(a.get(k) != b.get(k) for k in keys):
             differences.append(f"{episode.relative_to(out / 'rev')}: {[a.get(k) for k in keys]} vs "
                                f"{[b.get(k) for k in keys]}")
-print("same_results: " + ("same" if not differences else "DIFFERENT:\n  " + "\n  ".join(differences)))
+if not compared:
+    differences.append("no episodes were written (see the eval logs in " + str(out) + ")")
+print(f"same_results: {compared} episodes and the controller weights compared: "
+      + ("same" if not differences else "DIFFERENT:\n  " + "\n  ".join(differences)))
 sys.exit(1 if differences else 0)
 EOF
