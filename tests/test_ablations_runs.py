@@ -27,6 +27,9 @@ STAGES = {
         "eval": {"foreach": ["genima"], "do": {
             "wdir": "../..", "cmd": f"{sys.executable} evaluate.py", "deps": ["outputs/results/a.txt", "evaluate.py"],
             "params": [{str(PROFILE): ["eval"]}], "outs": [{"outputs/results/eval/genima": {"persist": True}}]}},
+        # a stage Genima's evaluation does not need, never recorded (as one still running would be)
+        "other": {"wdir": "../..", "cmd": "echo done > outputs/results/other.txt",
+                  "outs": [{"outputs/results/other.txt": {"persist": True}}]},
     },
 }
 #: Like a genima stage, "make" resumes: run again over its finished output, it does nothing.
@@ -68,7 +71,7 @@ def repo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
         _sh(root, *cmd)
     monkeypatch.chdir(root)
     monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    _sh(root, *dvc, "repro", str(PIPELINE))  # the base (table1) results, committed
+    _sh(root, *dvc, "repro", f"{PIPELINE}:eval@genima")  # the base (table1) results, committed
     _sh(root, "git", "add", "-A")
     _sh(root, "git", "commit", "-qm", "base")
     (root / "make.log").write_text("")
@@ -84,6 +87,7 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
         run_all([], PIPELINE, PROFILE, "eval@genima", checked=False)
     assert "x: 7" in (repo / PROFILE).read_text()  # left as it was
     (repo / PROFILE).write_text(edited)
+    (repo / "outputs/results/other.txt").write_text("partial")  # another stage's output, in progress
     with pytest.raises(AblationError, match="rerun to resume"):
         run_all([], PIPELINE, PROFILE, "eval@genima", checked=False)
     assert experiment_revision("x-2") is not None and experiment_revision("x-3") is None
@@ -93,5 +97,6 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
     assert (repo / "make.log").read_text().split() == ["2", "3"]
     assert _sh(repo, "git", "status", "--porcelain", str(PROFILE)) == ""  # the base is back
     assert json.loads((repo / "outputs/results/eval/genima/metrics.json").read_text())["x"] == "1"
+    assert (repo / "outputs/results/other.txt").read_text() == "partial"  # untouched by the restores
     shown = _sh(repo, sys.executable, "-m", "dvc", "exp", "show", "--json")
     assert "x-2" in shown and "x-3" in shown

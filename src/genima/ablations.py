@@ -173,16 +173,19 @@ def apply_overrides(ablation: Ablation, profile: Path = PROFILE) -> None:
             node[leaf] = yaml.safe_load(raw)
 
 
-def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE) -> None:
-    """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and their outputs from DVC's cache."""
+def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET) -> None:
+    """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and the outputs of ``target`` and the
+    stages upstream of it from DVC's cache. Only those: checking out the whole pipeline would delete the
+    persistent outputs of stages that are running or have not been recorded yet (DVC removes an output that
+    ``dvc.lock`` has no hash for), and fail on stages never run."""
     lock = pipeline.with_suffix(".lock")
     tracked = [str(p) for p in (profile, lock) if _git("ls-files", str(p)).strip()]
     if str(lock) not in tracked:
         raise AblationError(f"{lock} is not committed: run the base first (`genima repro pipeline={pipeline} "
                             f"name=table1`), then commit {lock} and {profile}")
     _git("checkout", "HEAD", "--", *tracked)
-    subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", str(pipeline)], check=True,
-                   capture_output=True)
+    subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", "--with-deps", f"{pipeline}:{target}"],
+                   check=True, capture_output=True)
 
 
 def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET,
@@ -210,7 +213,7 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
             if holds(a, profile):
                 log.info(f"ablation '{a.name}': resuming in the workspace")
             else:
-                restore_base(pipeline, profile)
+                restore_base(pipeline, profile, target)
                 apply_overrides(a, profile)
             stages = plan(pipeline, [target])
             log.info(f"ablation '{a.name}': {len(stages)} stage(s): {[s.name for s in stages]}")
@@ -222,7 +225,7 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
     except subprocess.CalledProcessError as exc:
         raise AblationError(f"ablation '{a.name}': saving the experiment failed ({' '.join(exc.cmd[2:])}); "
                             "rerun to resume it") from None
-    restore_base(pipeline, profile)
+    restore_base(pipeline, profile, target)
     return ran
 
 
