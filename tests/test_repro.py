@@ -111,3 +111,12 @@ def test_worker_count_reaches_genima_commands_only() -> None:
     assert _with_workers("genima collect --section collect_val", 2).endswith("workers=2")
     assert _with_workers("genima eval targets --config p.yaml", 1) == "genima eval targets --config p.yaml"
     assert _with_workers("genima train controller", 1) == "genima train controller"
+
+
+def test_stage_commands_find_this_environments_tools_without_activation(project: Path,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    (project / "dvc.yaml").write_text("stages:\n  where:\n    cmd: python -c \"import sys; print(sys.prefix)\" > "
+                                      "prefix.txt\n    outs: [prefix.txt]\n")
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")  # the environment not activated
+    run_stages(plan(project / "dvc.yaml", ["where"]), 1, project / "logs")
+    assert (project / "prefix.txt").read_text().strip() == sys.prefix

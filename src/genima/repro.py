@@ -115,8 +115,11 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
 
     When a stage fails nothing more starts; the stages running beside it finish (their work is kept), then the
     failure is raised, naming the stage and its log. ``experiment`` names the runs' trackers as ``dvc exp run``
-    does (``DVC_EXP_NAME``)."""
-    env = {**os.environ, "DVC_EXP_NAME": experiment} if experiment else None
+    does (``DVC_EXP_NAME``). The commands find ``genima`` (and ``dvc``) of this interpreter's environment first.
+    """
+    # the stages' `genima` is the installation running this one, activated or not
+    path = os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+    env = {**os.environ, "PATH": path, **({"DVC_EXP_NAME": experiment} if experiment else {})}
     logs.mkdir(parents=True, exist_ok=True)
     waiting = list(stages)
     running: dict[str, tuple[subprocess.Popen, int, float]] = {}
