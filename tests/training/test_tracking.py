@@ -1,4 +1,5 @@
-"""Tracking run names: the stage, the DVC experiment under `dvc exp run`, the start time."""
+"""Tracking: run names (the stage, the DVC experiment under `dvc exp run`, the start time), the CSV logs of a
+resumed run, and a real offline wandb run that prints no banner."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from genima.training.config import TrackingConfig
-from genima.training.tracking import run_name
+from genima.training.tracking import build_loggers, run_name
 
 NOW = datetime(2025, 3, 4, 5, 6, 7, tzinfo=timezone.utc)
 
@@ -39,3 +40,20 @@ def test_the_csv_logs_of_a_resumed_run_are_joined_for_the_plots(tmp_path: Path) 
     assert merged.read_text().splitlines() == ["step,train/loss,val/loss", "1,5,", "2,4,", "3,3.1,", "4,2.4,2.6",
                                                "5,2,", "6,1.5,"]
     assert merge_csv_logs(tmp_path / "nothing") is None
+
+
+def test_an_offline_wandb_run_prints_one_line_of_ours_not_wandbs_banner(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str],
+        caplog: pytest.LogCaptureFixture) -> None:
+    for var in ("WANDB_SILENT", "WANDB_QUIET", "WANDB_MODE"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("WANDB_DIR", str(tmp_path))
+    with caplog.at_level("INFO", logger="genima.train"):
+        loggers = build_loggers(TrackingConfig(wandb="offline", local="none"), tmp_path, "controller", {"a": 1})
+    run = loggers[0].experiment  # wandb.init happens here
+    run.log({"loss": 1.0})
+    run.finish()
+    printed = capfd.readouterr()
+    assert "wandb:" not in printed.out + printed.err
+    assert any("kept offline under" in r.getMessage() for r in caplog.records)
+    assert list((tmp_path / "wandb").glob("offline-run-*"))  # the run is there to sync

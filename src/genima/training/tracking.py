@@ -17,7 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from genima.fileio import write_json, write_text
+from genima.log import get_logger
 from genima.training.config import TrackingConfig
+
+log = get_logger("genima.train")
 
 
 def _git(*args: str) -> str:
@@ -61,13 +64,20 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
 
         loggers.append(DVCLiveLogger(dir=str(out_dir / "dvclive"), save_dvc_exp=False, dvcyaml=None))
     if cfg.wandb != "disabled":
+        import wandb
         from lightning.pytorch.loggers import WandbLogger
 
         mode = cfg.wandb
         if mode == "online" and not (os.environ.get("WANDB_API_KEY") or _has_netrc_key()):
             mode = "offline"
+        # wandb prints a three-line banner for offline runs whatever WANDB_QUIET says; only `silent` stops it
+        # (docs/decisions.md, "Command line"), and one line of ours says where the run is
+        extra = {"settings": wandb.Settings(silent=True)} if mode == "offline" else {}
         wandb_logger = WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir), mode=mode,
-                                   config={**run_config, "revision": info}, log_model=False)
+                                   config={**run_config, "revision": info}, log_model=False, **extra)
+        if mode == "offline":
+            log.info(f"{stage}: wandb run {info['run_name']} kept offline under {out_dir / 'wandb'} "
+                     "(`wandb sync` uploads it)")
         # Lightning passes wandb's deprecated `anonymous` setting even when unset, and wandb warns about it
         wandb_logger._wandb_init.pop("anonymous", None)
         loggers.append(wandb_logger)
