@@ -7,4 +7,4 @@ scripts/setup.sh --dev
 export WANDB_MODE=offline WANDB_SILENT=true HF_HUB_OFFLINE=1 MUJOCO_GL=egl PYOPENGL_PLATFORM=egl
 VENV="${GENIMA_VENV:-.venv}"
 "$VENV/bin/ruff" check src tests
-exec "$VENV/bin/python" -m pytest -q --timeout=900 "$@"
+exec "$VENV/bin/python" -m pytest -q --timeout=900 --durations=25 "$@"

@@ -8,7 +8,7 @@ import pytest
 
 from genima.evaluate.metrics import aggregate
 from genima.fileio import write_json
-from genima.report.results import find_runs, perturbation_drops, perturbation_groups
+from genima.report.results import find_runs, perturbation_drops, perturbation_groups, timing_rows
 
 
 def _run(root: Path, name: str, agent: str, outcomes: dict[str, list[bool]], perturb: tuple[str, ...] = (),
@@ -50,3 +50,18 @@ def test_drops_pair_each_perturbed_episode_with_the_same_seed_unperturbed_at_the
 def test_a_perturbed_run_without_unperturbed_episodes_gives_no_drop(tmp_path: Path) -> None:
     _run(tmp_path, "a_light", "act", {"a": [True, False]}, perturb=("lighting",))
     assert perturbation_drops(perturbation_groups(find_runs([tmp_path]))) == []
+
+
+def test_seconds_per_episode_pool_the_checkpoint_sets_of_a_run(tmp_path: Path) -> None:
+    def summary(n: int, sim: float) -> dict:
+        return {"episodes": n, "successes": 0, "success_rate": 0.0, "time_s": {"sim": sim, "controller": 1.0}}
+
+    per = {"step-1": {"tasks": {"a": summary(2, 4.0)}}, "step-2": {"tasks": {"a": summary(2, 8.0)}}}
+    write_json(tmp_path / "three" / "eval_info.json", {
+        "label": "three", "agent": "genima", "mean_success_rate": 0.0, "episodes": 4, "per_checkpoint": per,
+        "tasks": {"a": {"episodes": 4, "successes": 0, "success_rate": 0.0}}})  # pooled: no times of its own
+    write_json(tmp_path / "one" / "eval_info.json", {
+        "label": "one", "agent": "act", "mean_success_rate": 0.0, "episodes": 2, "tasks": {"a": summary(2, 2.0)}})
+    rows = {r["label"]: r for r in timing_rows(find_runs([tmp_path]))}
+    assert rows["three"] == {"label": "three", "controller": 0.5, "sim": 3.0}
+    assert rows["one"] == {"label": "one", "controller": 0.5, "sim": 1.0}

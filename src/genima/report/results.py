@@ -235,12 +235,15 @@ def ablation_groups(runs: list[Run]) -> dict[str, list[Run]]:
 
 
 def timing_rows(runs: list[Run]) -> list[dict[str, Any]]:
-    """Mean seconds per episode spent in each part (diffusion, controller, sim ...), per run."""
+    """Mean seconds per episode spent in each part (diffusion, controller, sim ...), per run; a run over several
+    checkpoints keeps its times per checkpoint set, and they are pooled."""
     out = []
     for r in runs:
-        n = sum(int(t.get("episodes", 0)) for t in r.tasks.values())
+        per = r.info.get("per_checkpoint") or {}
+        summaries = [t for c in per.values() for t in (c.get("tasks") or {}).values()] or list(r.tasks.values())
+        n = sum(int(t.get("episodes", 0)) for t in summaries)
         parts: dict[str, float] = {}
-        for t in r.tasks.values():
+        for t in summaries:
             for k, v in (t.get("time_s") or {}).items():
                 parts[k] = parts.get(k, 0.0) + float(v)
         if n and parts:
