@@ -42,6 +42,8 @@ COMMANDS: tuple[Command, ...] = (
     Command(("eval",), "eval", "genima.evaluate.rollout:run", "closed-loop evaluation of an agent in simulation"),
     Command(("eval", "targets"), "eval_targets", "genima.diffusion.eval_targets:run",
             "accuracy of drawn target spheres on held-out frames"),
+    Command(("eval", "actions"), "eval_actions", "genima.control.eval_actions:run",
+            "open-loop accuracy of a controller's action chunks on held-out episodes"),
     Command(("report",), "report", "genima.report.page:run", "Markdown/HTML report of evaluation results"),
     *(Command(("ablations", what), "ablations", f"genima.ablations:run_{what}", help)
       for what, help in (("list", "the paper's Fig. 4 ablations and their overrides"),

@@ -13,7 +13,7 @@ from typing import Any
 
 from genima.bench.config import BenchConfig
 from genima.config import ConfigError, load_section
-from genima.control.config import TrainControllerConfig
+from genima.control.config import EvalActionsConfig, TrainControllerConfig
 from genima.diffusion.config import EvalTargetsConfig, TrainDiffusionConfig
 from genima.evaluate.config import AblationsConfig, EvalConfig
 from genima.quickstart import QuickstartConfig
@@ -63,6 +63,7 @@ class GenimaConfig:
     train_susie: TrainDiffusionConfig = field(default_factory=_susie)
     eval: EvalConfig = field(default_factory=EvalConfig)
     eval_targets: EvalTargetsConfig = field(default_factory=EvalTargetsConfig)
+    eval_actions: EvalActionsConfig = field(default_factory=EvalActionsConfig)
     report: ReportConfig = field(default_factory=ReportConfig)
     serve: ServeConfig = field(default_factory=ServeConfig)
     ablations: AblationsConfig = field(default_factory=AblationsConfig)

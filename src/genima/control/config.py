@@ -151,3 +151,15 @@ class TrainControllerConfig:
                                                             "when there are two or more episodes and this > 0)")
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)
+
+
+@dataclass
+class EvalActionsConfig:
+    """``genima eval actions``: open-loop accuracy of a controller's action chunks on the episodes its training
+    held out."""
+
+    checkpoint: str = "outputs/checkpoints/controller"  # a training out_dir (its newest checkpoint) or a checkpoint
+    out_dir: str = "outputs/eval/actions"
+    data: str = value("", help="render output root; empty: the one the checkpoint's training read "
+                               "(its out_dir/config.yaml)")
+    max_frames: int = value(120, ge=1, help="frames spread evenly over the held-out episodes")
