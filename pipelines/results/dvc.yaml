@@ -79,6 +79,19 @@ stages:
     outs:
       - outputs/results/eval_targets
 
+  # The controllers open loop, on the episodes their training held out (why a controller fails: not learned, or
+  # closed-loop drift).
+  eval_actions:
+    foreach: [controller, act_baseline, dp_baseline]
+    do:
+      wdir: ../..
+      cmd: >-
+        genima eval actions checkpoint=outputs/results/checkpoints/${item}
+        out_dir=outputs/results/eval_actions/${item}
+      deps: [outputs/results/checkpoints/${item}, outputs/results/targets, src/genima/control]
+      outs:
+        - outputs/results/eval_actions/${item}
+
   # Table 1: every agent on the same evaluation seeds, the mean over the newest three checkpoints.
   eval:
     foreach:
