@@ -10,6 +10,7 @@ import pytest
 
 from genima.ablations import (
     ABLATIONS,
+    BASE_VALUES,
     PIPELINE,
     PROFILE,
     Ablation,
@@ -61,6 +62,11 @@ def test_the_former_broken_ablations_are_real_now() -> None:
     names = {a.name for a in ABLATIONS}
     assert {"demos-5", "demos-10", "demos-25", "demos-50", "tiling-untiled"} <= names
     assert all(not o.startswith("render.episodes_per_task") for a in ABLATIONS for o in a.overrides)
+
+
+def test_every_group_has_its_base_value_and_no_ablation_repeats_it() -> None:
+    assert set(BASE_VALUES) == {a.group for a in ABLATIONS}
+    assert all(a.value != BASE_VALUES[a.group] for a in ABLATIONS)
 
 
 def _stage_commands() -> list[tuple[str, str]]:

@@ -46,8 +46,10 @@ p = yaml.safe_load(open("pipelines/results/params.yaml"))
 if p["a"].get("fail_once") and not os.path.exists("failed_once"):
     open("failed_once", "w").close(); sys.exit(1)
 out = pathlib.Path("outputs/results/eval/genima"); out.mkdir(parents=True, exist_ok=True)
-(out / "metrics.json").write_text(json.dumps({"x": pathlib.Path("outputs/results/a.txt").read_text(),
-                                              "ablation": p["eval"]["ablation"]}))
+x = pathlib.Path("outputs/results/a.txt").read_text()
+(out / "metrics.json").write_text(json.dumps({"x": x, "ablation": p["eval"]["ablation"]}))
+(out / "eval_info.json").write_text(json.dumps({"agent": "genima", "x": x, "ablation": p["eval"]["ablation"],
+                                                "ablation_value": str(p["eval"]["ablation_value"])}))
 """
 
 
@@ -100,3 +102,11 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
     assert (repo / "outputs/results/other.txt").read_text() == "partial"  # untouched by the restores
     shown = _sh(repo, sys.executable, "-m", "dvc", "exp", "show", "--json")
     assert "x-2" in shown and "x-3" in shown
+
+    # collected for the report: each experiment's evaluation, and the base's labelled as the group's base value
+    monkeypatch.setattr(ablations, "BASE_VALUES", {"x": "1"})
+    fetched = ablations.collect([])
+    assert sorted(p.name for p in fetched) == ["x-1", "x-2", "x-3"]
+    infos = {p.name: json.loads((p / "eval_info.json").read_text()) for p in fetched}
+    assert {n: (i["x"], i["ablation"], i["ablation_value"]) for n, i in infos.items()} == {
+        "x-1": ("1", "x", "1"), "x-2": ("2", "x", "2"), "x-3": ("3", "x", "3")}

@@ -88,7 +88,7 @@ stages:
       cmd: >-
         genima eval actions checkpoint=outputs/results/checkpoints/${item}
         out_dir=outputs/results/eval_actions/${item}
-      deps: [outputs/results/checkpoints/${item}, outputs/results/targets, src/genima/control]
+      deps: ["outputs/results/checkpoints/${item}", outputs/results/targets, src/genima/control]
       outs:
         - outputs/results/eval_actions/${item}
 

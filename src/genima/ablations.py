@@ -89,6 +89,13 @@ ABLATIONS: tuple[Ablation, ...] = (
 )
 
 
+#: Each group's setting in the results profile: the base (experiment ``table1``) is that bar of every panel.
+#: (The base's 100 demonstrations per task have random object placements, the demos group's grid ones.)
+BASE_VALUES: dict[str, str] = {
+    "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
+    "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100"}
+
+
 def find(names: list[str]) -> list[Ablation]:
     """The ablations named (all when ``names`` is empty); an unknown name lists the known ones."""
     known = {a.name: a for a in ABLATIONS}
@@ -254,22 +261,39 @@ def experiment_revision(name: str) -> str | None:
     return None
 
 
+def _fetch(rev: str, out: Path) -> str:
+    """``dvc get`` Genima's evaluation of revision ``rev`` into ``out``; the error text, or "" when it worked."""
+    proc = subprocess.run([sys.executable, "-m", "dvc", "get", ".", "outputs/results/eval/genima", "--rev", rev,
+                           "-o", str(out), "--force"], capture_output=True, text=True)
+    return "" if proc.returncode == 0 else proc.stderr.strip()[-200:]
+
+
 def collect(names: list[str]) -> list[Path]:
-    """Fetch each finished ablation experiment's Genima evaluation into ``outputs/results/ablations/<name>``."""
+    """Fetch each finished ablation experiment's Genima evaluation into ``outputs/results/ablations/<name>``, and
+    the base's (HEAD, the ``table1`` results) once per group, labelled with the group's base value."""
+    from genima.fileio import read_json, write_json
+
     fetched = []
-    for a in find(names):
+    chosen = find(names)
+    for a in chosen:
         rev = experiment_revision(a.name)
         if rev is None:
-            log.warning(f"ablation '{a.name}': no experiment of that name yet (`genima ablations queue`)")
+            log.warning(f"ablation '{a.name}': no experiment of that name yet (`genima ablations run`)")
             continue
-        out = COLLECTED / a.name
-        proc = subprocess.run([sys.executable, "-m", "dvc", "get", ".", "outputs/results/eval/genima", "--rev", rev,
-                               "-o", str(out), "--force"], capture_output=True, text=True)
-        if proc.returncode != 0:
-            log.warning(f"ablation '{a.name}': experiment {rev[:7]} has no Genima evaluation to fetch "
-                        f"({proc.stderr.strip()[-200:]})")
+        error = _fetch(rev, COLLECTED / a.name)
+        if error:
+            log.warning(f"ablation '{a.name}': experiment {rev[:7]} has no Genima evaluation to fetch ({error})")
             continue
-        fetched.append(out)
+        fetched.append(COLLECTED / a.name)
+    for group in sorted({a.group for a in chosen if COLLECTED / a.name in fetched}):
+        base = Ablation(group, BASE_VALUES[group], ())
+        error = _fetch("HEAD", COLLECTED / base.name)
+        if error:
+            raise AblationError(f"the base's Genima evaluation (HEAD) cannot be fetched: {error}")
+        info_path = COLLECTED / base.name / "eval_info.json"
+        info = read_json(info_path)
+        write_json(info_path, {**info, "ablation": group, "ablation_value": base.value})
+        fetched.append(COLLECTED / base.name)
     log.info(f"{len(fetched)} ablation evaluations in {COLLECTED}; `genima report --config {PROFILE} "
              f"results=[outputs/results/eval,{COLLECTED}]` draws Fig. 4")
     return fetched
