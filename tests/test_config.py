@@ -31,6 +31,12 @@ def test_wrong_type_names_full_path() -> None:
         load_config("render", overrides=["K=twenty"])
 
 
+def test_an_empty_value_for_a_string_key_says_how_to_write_an_empty_string() -> None:
+    with pytest.raises(ConfigError, match=r"'eval.label'.*empty value means null.*key=\"''\""):
+        load_config("eval", [], ["label="])
+    assert load_config("eval", [], ["label=''"]).label == ""
+
+
 def test_value_outside_choices_is_refused() -> None:
     with pytest.raises(ConfigError, match=r"'train_diffusion\.diffusion\.backend' = 'sd-trubo' is not one of"):
         load_config("train_diffusion", overrides=["diffusion.backend=sd-trubo"])

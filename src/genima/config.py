@@ -87,7 +87,9 @@ def _describe(exc: OmegaConfBaseException, source: str, prefix: str = "") -> Con
     if isinstance(exc, MissingMandatoryValue):
         return ConfigError(f"{source}: missing required config key '{key}'")
     if isinstance(exc, ValidationError):
-        return ConfigError(f"{source}: invalid value for config key '{key}': {msg}")
+        hint = (" (an empty value means null; for an empty string write key=\"''\")"
+                if "Incompatible value 'None'" in msg else "")
+        return ConfigError(f"{source}: invalid value for config key '{key}': {msg}{hint}")
     return ConfigError(f"{source}: bad config at '{key}': {msg}")
 
 
