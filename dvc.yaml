@@ -152,7 +152,7 @@ stages:
           persist: true
 
   report:
-    cmd: genima report --config params.yaml
+    cmd: genima report --config params.yaml metrics_file=metrics.json
     deps:
       - outputs/eval/expert
       - outputs/eval/oracle

@@ -116,4 +116,3 @@ eval_targets:
 report:
   results: [outputs/eval]
   out_dir: outputs/report
-  metrics_file: metrics.json  # git-tracked: a known-good tiny run, for `dvc metrics diff`
