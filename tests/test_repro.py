@@ -110,6 +110,7 @@ def test_worker_count_reaches_genima_commands_only() -> None:
     assert _with_workers("genima eval --config p.yaml", 1) == "genima eval --config p.yaml workers=1"
     assert _with_workers("genima collect --section collect_val", 2).endswith("workers=2")
     assert _with_workers("genima eval targets --config p.yaml", 1) == "genima eval targets --config p.yaml"
+    assert _with_workers("genima eval actions checkpoint=c", 1) == "genima eval actions checkpoint=c"
     assert _with_workers("genima train controller", 1) == "genima train controller"
 
 

@@ -38,8 +38,8 @@ from genima.log import get_logger
 
 log = get_logger(__name__)
 
-#: genima commands whose ``workers`` key sets their process count (``genima eval targets`` has none)
-_WORKER_COMMANDS = re.compile(r"^genima (collect|render|eval)(?! targets)\b")
+#: genima commands whose ``workers`` key sets their process count (``genima eval targets|actions`` have none)
+_WORKER_COMMANDS = re.compile(r"^genima (collect|render|eval)(?! (targets|actions)\b)\b")
 
 
 class ReproError(GenimaError):
