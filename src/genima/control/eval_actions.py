@@ -53,16 +53,24 @@ def run(cfg: EvalActionsConfig) -> int:
     frames = [frames[i] for i in np.linspace(0, len(frames) - 1, min(cfg.max_frames, len(frames))).round().astype(int)]
     first, chunk, gripper, per_task = [], [], [], {}
     K = controller.chunk_size
-    for key, t in progress(frames, "eval actions", unit="frame"):
+    shown = progress(total=len(frames), desc="eval actions", unit="frame")
+    for key in held_out:  # each episode's file opened once, for all its chosen frames
+        steps = [t for k, t in frames if k == key]
+        if not steps:
+            continue
         with store.open(key) as r:
-            actions = np.asarray(r["actions"][t:t + K], np.float64)
-            predicted = controller.predict(np.asarray(r["views"][t]), np.asarray(r["joint_positions"][t]),
-                                           float(r["gripper_open"][t]), str(r.meta["goal"]))[:len(actions)]
-        err = np.abs(predicted[:, :NUM_JOINTS] - actions[:, :NUM_JOINTS]).mean(axis=1)
-        first.append(err[0])
-        chunk.append(err.mean())
-        gripper.append(float((predicted[:, NUM_JOINTS] == (actions[:, NUM_JOINTS] >= 0.5)).mean()))
-        per_task.setdefault(key.task, []).append(err.mean())
+            views, joints, grip = r["views"], np.asarray(r["joint_positions"][()]), np.asarray(r["gripper_open"][()])
+            recorded, goal = np.asarray(r["actions"][()], np.float64), str(r.meta["goal"])
+            for t in steps:
+                actions = recorded[t:t + K]
+                predicted = controller.predict(np.asarray(views[t]), joints[t], float(grip[t]), goal)[:len(actions)]
+                err = np.abs(predicted[:, :NUM_JOINTS] - actions[:, :NUM_JOINTS]).mean(axis=1)
+                first.append(err[0])
+                chunk.append(err.mean())
+                gripper.append(float((predicted[:, NUM_JOINTS] == (actions[:, NUM_JOINTS] >= 0.5)).mean()))
+                per_task.setdefault(key.task, []).append(err.mean())
+                shown.update(1)
+    shown.close()
     summary = {
         "checkpoint": str(checkpoint), "backend": controller.backend, "inputs": controller.inputs,
         "chunk_size": K, "episodes": len(held_out), "frames": len(frames),

@@ -71,7 +71,7 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
         if mode == "online" and not (os.environ.get("WANDB_API_KEY") or _has_netrc_key()):
             mode = "offline"
         # wandb prints a three-line banner for offline runs whatever WANDB_QUIET says; only `silent` stops it
-        # (docs/decisions.md, "Command line"), and one line of ours says where the run is
+        # (docs/decisions.md, "Training"), and one line of ours says where the run is
         extra = {"settings": wandb.Settings(silent=True)} if mode == "offline" else {}
         wandb_logger = WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir), mode=mode,
                                    config={**run_config, "revision": info}, log_model=False, **extra)
