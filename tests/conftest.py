@@ -1,4 +1,4 @@
-"""Shared test settings: offline tracking, headless GL, one torch thread (2-core machines)."""
+"""Shared test settings: offline tracking, headless GL, one torch thread (2-core machines), the longest tests first."""
 
 from __future__ import annotations
 
@@ -10,9 +10,26 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+if os.environ.get("PYTEST_XDIST_WORKER"):  # one of several test processes: one thread each, as under load
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 import pytest
+
+#: The longest tests (minutes each, from `--durations`), run before everything else.
+LONGEST = ("test_ablations_results_pipeline.py", "test_quickstart_pipeline.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The longest tests first, then the other slow ones, then the rest (each in collection order): with two
+    workers (scripts/test.sh runs pytest-xdist's work stealing) the other worker takes the short tests while
+    the long ones run, instead of one long test starting last, alone."""
+    def rank(item: pytest.Item) -> int:
+        if item.path.name in LONGEST:
+            return LONGEST.index(item.path.name)
+        return len(LONGEST) + (item.get_closest_marker("slow") is None)
+
+    items.sort(key=rank)
 
 
 @pytest.fixture

@@ -39,7 +39,8 @@ def _micro_repo(tmp: Path) -> Path:
     stages = yaml.safe_load((ROOT / "pipelines/results/dvc.yaml").read_text())
     for name in ("eval_perturbed_genima", "eval_perturbed_act"):  # one Fig. 5 category is enough here
         stages["stages"][name]["foreach"] = ["lighting"]
-    micro_vars = {"fig5_episodes": 1, "scaling_targets": ["step-000003"], "scaling_genima": ["step-000002"]}
+    micro_vars = {"fig5_episodes": 1, "scaling_targets": ["step-000003"], "scaling_genima": ["step-000002"],
+                  "full_budget_steps": 4}
     stages["vars"] = [{k: micro_vars.get(k, x) for k, x in v.items()} for v in stages["vars"]]
     (repo / "pipelines/results/dvc.yaml").write_text(yaml.safe_dump(stages, sort_keys=False))
     for cmd in (["git", "init", "-q"], ["git", "config", "user.email", "t@t"], ["git", "config", "user.name", "t"],
@@ -50,6 +51,7 @@ def _micro_repo(tmp: Path) -> Path:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # ~10 minutes alone on 2 cores, longer beside the other test worker
 def test_the_results_pipeline_makes_table1_fig5_and_the_report(tmp_path: Path) -> None:
     repo = _micro_repo(tmp_path)
     env = {**os.environ, "WANDB_MODE": "offline", "OMP_NUM_THREADS": "1",

@@ -15,6 +15,8 @@ vars:
   # the pixel model's checkpoints the scaling stages score (kept: every 250th step of train_diffusion)
   - scaling_targets: [step-001000, step-001750, step-002500, step-003500, step-004500]
   - scaling_genima: [step-001750, step-003000]
+  # the pixel model's steps at the whole 2-CPU-hour budget of a Genima result (with the controller's 3000)
+  - full_budget_steps: 6800
 
 stages:
   collect_train:
@@ -285,6 +287,43 @@ stages:
       - ${P}: [eval]
     outs:
       - outputs/results/scaling/genima/128px: {persist: true}
+
+  # Scaling to the whole training budget of a Genima result (2 CPU hours with the controller's 16 minutes): the
+  # pixel model trained 6800 steps instead of 4500, evaluated like Table 1's (its newest three checkpoints).
+  train_full_budget:
+    wdir: ../..
+    cmd: >-
+      genima train diffusion --config ${P} --section train_diffusion trainer.max_steps=${full_budget_steps}
+      out_dir=outputs/results/full_budget/diffusion
+    deps: [outputs/results/targets, src/genima/diffusion, src/genima/training]
+    params:
+      - ${P}: [train_diffusion, render.K]
+    outs:
+      - outputs/results/full_budget/diffusion: {persist: true}
+
+  scaling_full_budget_targets:
+    wdir: ../..
+    cmd: >-
+      genima eval targets --config ${P} checkpoint=outputs/results/full_budget/diffusion
+      out_dir=outputs/results/scaling/targets/full_budget
+    deps: [outputs/results/targets_val, outputs/results/demos/val, outputs/results/full_budget/diffusion,
+           src/genima/diffusion]
+    params:
+      - ${P}: [eval_targets]
+    outs:
+      - outputs/results/scaling/targets/full_budget
+
+  scaling_full_budget_genima:
+    wdir: ../..
+    cmd: >-
+      genima eval ${O} agent=genima videos=0 diffusion_checkpoint=outputs/results/full_budget/diffusion
+      'label=genima (pixel model ${full_budget_steps} steps)' out_dir=outputs/results/scaling/genima/full_budget
+    deps: [outputs/results/checkpoints/controller, outputs/results/full_budget/diffusion, src/genima/evaluate,
+           src/genima/agents]
+    params:
+      - ${P}: [eval]
+    outs:
+      - outputs/results/scaling/genima/full_budget: {persist: true}
 
   report:
     wdir: ../..

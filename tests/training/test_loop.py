@@ -123,15 +123,19 @@ def test_nonfinite_losses_are_skipped_then_stop(tmp_path: Path) -> None:
         fit(TinyRegressor(poison_after=4), _data(), None, _cfg(50, max_nonfinite_in_a_row=3), tmp_path, "t", {})
 
 
-def test_wandb_offline_run_is_written_without_the_deprecated_setting_warning(tmp_path: Path, capfd,
-                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+def test_each_stage_writes_its_own_wandb_run_without_the_deprecated_setting_warning(
+        tmp_path: Path, capfd, monkeypatch: pytest.MonkeyPatch) -> None:
+    import wandb
+
     monkeypatch.delenv("WANDB_SILENT", raising=False)
     monkeypatch.delenv("WANDB_QUIET", raising=False)
     cfg = _cfg(3)
     cfg.tracking = TrackingConfig(wandb="offline", local="csv", run_name="unit")
-    fit(TinyRegressor(), _data(), None, cfg, tmp_path, "test", {"x": 1})
-    runs = list((tmp_path / "wandb").glob("offline-run-*"))
-    assert runs, "wandb offline run folder missing"
+    for stage in ("first", "second"):  # two stages in one process, as in a sweep
+        fit(TinyRegressor(), _data(), None, cfg, tmp_path / stage, stage, {"x": 1})
+        assert wandb.run is None  # the stage's run is ended, not left for the next stage to log into
+        runs = list((tmp_path / stage / "wandb").glob("offline-run-*"))
+        assert len(runs) == 1, f"{stage}: {runs}"
     assert "anonymous setting" not in capfd.readouterr().err
 
 

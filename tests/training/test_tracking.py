@@ -57,3 +57,31 @@ def test_an_offline_wandb_run_prints_one_line_of_ours_not_wandbs_banner(
     assert "wandb:" not in printed.out + printed.err
     assert any("kept offline under" in r.getMessage() for r in caplog.records)
     assert list((tmp_path / "wandb").glob("offline-run-*"))  # the run is there to sync
+
+
+def test_a_stage_sharing_its_parents_wandb_service_keeps_its_run_in_its_own_outputs(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stage started by a process that has a wandb service (WANDB_SERVICE, e.g. a sweep or the test suite)
+    connects to it; its relative ``out_dir`` must still hold the run, not the service's working directory."""
+    import os
+    import subprocess
+    import sys
+
+    import wandb
+
+    monkeypatch.chdir(tmp_path)
+    parent = wandb.init(mode="offline", dir=str(tmp_path), project="parent", settings=wandb.Settings(silent=True))
+    try:
+        assert os.environ.get("WANDB_SERVICE")  # what a child process inherits
+        stage = tmp_path / "stage"
+        stage.mkdir()
+        child = ("from genima.training.config import TrackingConfig\n"
+                 "from genima.training.tracking import build_loggers, finish_runs\n"
+                 "loggers = build_loggers(TrackingConfig(wandb='offline', local='none'), 'out', 'controller', {})\n"
+                 "loggers[0].experiment.log({'loss': 1.0})\n"
+                 "finish_runs(loggers)\n")
+        subprocess.run([sys.executable, "-c", child], cwd=stage, check=True, capture_output=True, timeout=300)
+    finally:
+        parent.finish()
+    assert list((stage / "out" / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert not (tmp_path / "out").exists()  # nothing under the service's working directory

@@ -26,7 +26,7 @@ from genima.training.checkpoint_files import remove_leftovers, require_safe
 from genima.training.checkpointing import ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
 from genima.training.config import TrainerConfig
 from genima.training.sampling import StepSampler
-from genima.training.tracking import build_loggers, merge_csv_logs
+from genima.training.tracking import build_loggers, finish_runs, merge_csv_logs
 
 log = get_logger(__name__)
 
@@ -187,6 +187,7 @@ def fit(module: L.LightningModule | Callable[[], L.LightningModule], train_set: 
     try:
         trainer.fit(module, datamodule=data, ckpt_path=str(resume) if resume else None)
     finally:
+        finish_runs(trainer.loggers)
         if rank_zero_only.rank == 0:
             merge_csv_logs(out_dir)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}

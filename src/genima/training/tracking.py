@@ -73,8 +73,10 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
         # wandb prints a three-line banner for offline runs whatever WANDB_QUIET says; only `silent` stops it
         # (docs/decisions.md, "Training"), and one line of ours says where the run is
         extra = {"settings": wandb.Settings(silent=True)} if mode == "offline" else {}
-        wandb_logger = WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir), mode=mode,
-                                   config={**run_config, "revision": info}, log_model=False, **extra)
+        # an absolute folder: a wandb service shared with a parent process (WANDB_SERVICE) resolves a relative
+        # one against its own working directory, and the run would land outside the stage's outputs
+        wandb_logger = WandbLogger(project=cfg.project, name=info["run_name"], save_dir=str(out_dir.resolve()),
+                                   mode=mode, config={**run_config, "revision": info}, log_model=False, **extra)
         if mode == "offline":
             log.info(f"{stage}: wandb run {info['run_name']} kept offline under {out_dir / 'wandb'} "
                      "(`wandb sync` uploads it)")
@@ -89,6 +91,16 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
 def _has_netrc_key() -> bool:
     netrc = Path.home() / ".netrc"
     return netrc.is_file() and "api.wandb.ai" in netrc.read_text(errors="ignore")
+
+
+def finish_runs(loggers: list[Any]) -> None:
+    """End the wandb runs a training stage started. Lightning leaves them open, and a later stage in the same
+    process (a sweep, ``genima ablations``, the test suite) would then log into the old run instead of its own."""
+    from lightning.pytorch.loggers import WandbLogger
+
+    for logger in loggers:
+        if isinstance(logger, WandbLogger) and logger._experiment is not None:
+            logger._experiment.finish()
 
 
 def merge_csv_logs(out_dir: str | Path) -> Path | None:
