@@ -43,7 +43,7 @@ def test_each_ablation_reaches_a_stage_upstream_of_genimas_evaluation(ablation: 
     check(ablation, tracked)
     cmd = queue_command(ablation)
     assert cmd[cmd.index("--name") + 1] == ablation.name and f"{PIPELINE}:eval@genima" in cmd
-    assert f"{PROFILE}:eval.ablation={ablation.group}" in cmd  # the report groups the bars by it
+    assert f"{PROFILE}:++eval.ablation={ablation.group}" in cmd  # the report groups the bars by it
 
 
 def test_overrides_that_cannot_run_are_refused_by_name(tracked: set[str], monkeypatch: pytest.MonkeyPatch) -> None:

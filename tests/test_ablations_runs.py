@@ -110,3 +110,11 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
     infos = {p.name: json.loads((p / "eval_info.json").read_text()) for p in fetched}
     assert {n: (i["x"], i["ablation"], i["ablation_value"]) for n, i in infos.items()} == {
         "x-1": ("1", "x", "1"), "x-2": ("2", "x", "2"), "x-3": ("3", "x", "3")}
+
+
+def test_dvc_queues_an_ablation_whose_keys_the_profile_leaves_at_their_defaults(repo: Path) -> None:
+    (repo / PROFILE).write_text(yaml.safe_dump({"a": {"x": 1, "fail_once": False}}))  # no eval.ablation keys
+    _sh(repo, "git", "commit", "-qam", "profile without the labels")
+    cmd = ablations.queue_command(Ablation("a", "2", ("a.x=2",)))
+    subprocess.run(cmd, cwd=repo, check=True, capture_output=True, text=True)
+    assert "a-2" in _sh(repo, sys.executable, "-m", "dvc", "queue", "status")

@@ -146,8 +146,10 @@ def check(ablation: Ablation, tracked: set[str], profile: Path = PROFILE) -> Non
 
 def queue_command(ablation: Ablation, pipeline: Path = PIPELINE, profile: Path = PROFILE,
                   target: str = TARGET) -> list[str]:
-    """The ``dvc exp run --queue`` command that puts one ablation in DVC's run queue."""
-    sets = [arg for o in ablation.all_overrides() for arg in ("-S", f"{profile}:{o}")]
+    """The ``dvc exp run --queue`` command that puts one ablation in DVC's run queue. Each override is ``++``
+    (Hydra's set-or-add): ``-S key=value`` refuses a key the profile leaves at its default, as
+    ``eval.ablation``."""
+    sets = [arg for o in ablation.all_overrides() for arg in ("-S", f"{profile}:++{o}")]
     return [sys.executable, "-m", "dvc", "exp", "run", "--queue", "--name", ablation.name, f"{pipeline}:{target}",
             *sets]
 
