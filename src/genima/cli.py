@@ -56,7 +56,7 @@ COMMANDS: tuple[Command, ...] = (
             "a DVC pipeline's out-of-date stages, jobs at a time, recorded as one named experiment"),
     Command(("quickstart",), "quickstart", "genima.quickstart:run", "the tiny pipeline end to end, to a report"),
     *(Command(("bench", what), "bench", f"genima.bench.{what}:run", f"benchmark: {what}")
-      for what in ("store", "sim", "render", "controller", "diffusion", "checkpoint", "eval", "serve")),
+      for what in ("store", "sim", "render", "controller", "diffusion", "pixel", "checkpoint", "eval", "serve")),
     Command(("bench", "gpu"), "bench", "genima.bench.gpu:run",
             "the prepared GPU check of the paper profile (pipelines/gpu_check.sh): one JSON"),
     Command(("data", "validate"), None, "genima.data.inspect:validate_command", "check a dataset; non-zero if bad"),

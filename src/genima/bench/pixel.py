@@ -1,0 +1,117 @@
+"""``genima bench pixel``: the pixel backend's tiled generation alone, the drawing of one Genima query.
+
+Each profile's pixel model is built with random weights (a network's timing does not depend on its weights) at
+the profile's tiled size, and one observation is drawn with the profile's sampling steps through
+:meth:`genima.diffusion.backends.pixel.PixelBackend.sample`, the agent's own path. Variants of that path, each a
+ratio against today's (eager, fp32, contiguous) in the same run: ``channels_last`` memory format,
+``torch.compile`` of the UNet, and both. Beside each timing is the largest difference of its drawing from the
+eager one in uint8 levels: only a variant that draws the same image is a candidate for the agent's default.
+"""
+
+from __future__ import annotations
+
+import copy
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from genima.bench.common import print_table, profile_path, save_results
+from genima.bench.config import BenchConfig
+from genima.diffusion.backends import build_backend
+from genima.diffusion.config import resolve_defaults
+from genima.log import get_logger
+from genima.sections import load_config
+
+log = get_logger(__name__)
+
+#: Today's path first: the baseline of every ratio.
+VARIANTS = ("eager", "channels_last", "compile", "compile_channels_last")
+
+
+def profile_backend(profile: str | Path) -> tuple[Any, int, int]:
+    """(a random-weight pixel backend, the tiled image size, the sampling steps) of a profile's
+    ``train_diffusion`` and ``render`` sections."""
+    path = profile_path(profile)
+    cfg = resolve_defaults(load_config("train_diffusion", [path]))
+    render = load_config("render", [path])
+    if cfg.diffusion.backend != "pixel":
+        from genima.config import ConfigError
+
+        raise ConfigError(f"{path}: train_diffusion.diffusion.backend is '{cfg.diffusion.backend}', "
+                          "`genima bench pixel` times the pixel backend")
+    size = 2 * render.view_size if render.tiled else render.view_size
+    with tempfile.TemporaryDirectory() as work:
+        backend = build_backend(cfg.diffusion, size, ["a prompt"], Path(work))
+    return backend.eval(), size, int(cfg.diffusion.steps)
+
+
+def variant(backend: Any, name: str) -> Any:
+    """A copy of ``backend`` prepared as variant ``name`` (:data:`VARIANTS`)."""
+    if name not in VARIANTS:
+        from genima.config import ConfigError
+
+        raise ConfigError(f"bench pixel: unknown variant '{name}'; known: {list(VARIANTS)}")
+    out = copy.deepcopy(backend)
+    if "channels_last" in name:
+        out.unet.to(memory_format=torch.channels_last)
+    if name.startswith("compile"):
+        out.compile()
+    return out
+
+
+def draw(backend: Any, image: torch.Tensor, steps: int) -> torch.Tensor:
+    with torch.inference_mode():
+        return backend.sample(image, ["a prompt"], steps, torch.Generator().manual_seed(0))
+
+
+def time_variants(backend: Any, size: int, steps: int, names: list[str], iters: int,
+                  warmup: int = 2) -> dict[str, dict[str, float]]:
+    """Per variant: best and median seconds of ``iters`` drawings after ``warmup`` (compilation happens there),
+    and the largest difference from the first variant's drawing in uint8 levels."""
+    image = torch.rand(1, 3, size, size, generator=torch.Generator().manual_seed(1)) * 2 - 1
+    results: dict[str, dict[str, float]] = {}
+    reference: torch.Tensor | None = None
+    for name in names:
+        timed = variant(backend, name)
+        for _ in range(warmup):
+            out = draw(timed, image, steps)
+        seconds = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            out = draw(timed, image, steps)
+            seconds.append(time.perf_counter() - t0)
+        reference = out if reference is None else reference
+        levels = float(((out - reference).abs().max() * 127.5).item())
+        results[name] = {"best_s": min(seconds), "median_s": statistics.median(seconds), "max_diff_levels": levels}
+        log.info(f"bench pixel: {name}: best {min(seconds) * 1e3:.1f} ms, median "
+                 f"{statistics.median(seconds) * 1e3:.1f} ms, drawing differs by {levels:.2f} levels at most")
+    return results
+
+
+def run(cfg: BenchConfig) -> int:
+    torch.set_num_threads(cfg.pixel_threads)
+    names = list(cfg.pixel_variants)
+    if names[0] != "eager":
+        names.insert(0, "eager")
+    report: dict[str, Any] = {}
+    rows = []
+    for profile in cfg.pixel_profiles:
+        backend, size, steps = profile_backend(profile)
+        log.info(f"bench pixel: {profile}: {size}-px tiles, {steps} step(s), {cfg.pixel_threads} thread(s)")
+        results = time_variants(backend, size, steps, names, cfg.pixel_iters)
+        base = results["eager"]["median_s"]
+        for name, r in results.items():
+            r["speedup_vs_eager"] = base / r["median_s"]
+            rows.append((str(profile), name, f"{r['best_s'] * 1e3:.1f}", f"{r['median_s'] * 1e3:.1f}",
+                         f"{r['speedup_vs_eager']:.2f}", f"{r['max_diff_levels']:.2f}"))
+        report[str(profile)] = {"tiled_size": size, "steps": steps, "variants": results}
+    print_table(f"pixel backend, one tiled drawing, {cfg.pixel_threads} thread(s), {cfg.pixel_iters} timed each",
+                rows, ("profile", "variant", "best ms", "median ms", "x eager (median)", "max diff (levels)"))
+    path = save_results(cfg.out_dir, "pixel", {"threads": cfg.pixel_threads, "iters": cfg.pixel_iters,
+                                               "profiles": report})
+    log.info(f"bench pixel: -> {path}")
+    return 0
