@@ -47,8 +47,9 @@ def link_uv(view: int, t: int, link: int, task: int, s: int) -> np.ndarray:
 
 
 def make_store(root: Path, kind: str = "diffusion_pairs", view_size: int = 32, episodes: int = 3, steps: int = 6,
-               K: int = 2, tasks: dict[str, str] = TASKS, tiled: bool = True) -> EpisodeStore:
-    """Pairs as `genima render` writes them; ``tiled=False``: the views of each frame kept apart."""
+               K: int = 2, tasks: dict[str, str] = TASKS, tiled: bool = True, still: int = 0) -> EpisodeStore:
+    """Pairs as `genima render` writes them; ``tiled=False``: the views of each frame kept apart; ``still``:
+    the scene stands still for the first ``still`` + 1 steps (their targets move on)."""
     layout = tile if tiled else np.stack
     info = DatasetInfo(kind=kind, fps=20, image_size=view_size,
                        extra={"K": K, "view_size": view_size, "tiled": tiled, "spheres": SPEC,
@@ -62,7 +63,7 @@ def make_store(root: Path, kind: str = "diffusion_pairs", view_size: int = 32, e
             for t in range(steps):
                 tt = min(t + K, steps - 1)
                 g_open = int((tt + e) % 4 < 2)
-                views_obs = np.stack([scene(v, t, ti, s) for v in range(len(VIEW_ORDER))])
+                views_obs = np.stack([scene(v, max(t - still, 0), ti, s) for v in range(len(VIEW_ORDER))])
                 views_tgt = views_obs.copy()
                 if kind == "susie_pairs":
                     views_tgt = np.stack([scene(v, tt, ti, s) for v in range(len(VIEW_ORDER))])

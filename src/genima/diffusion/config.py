@@ -114,10 +114,21 @@ class ValidationConfig:
 
 
 @dataclass
+class StillFramesConfig:
+    """Frames where the robot stands still (docs/decisions.md, "Diffusion agent"): their observations look the
+    same while their targets K steps ahead move on, so a 1-step model draws the targets' blurred mean there."""
+
+    drop: bool = value(False, help="train on the last frame of each run of still frames only")
+    max_changed_pixels: int = value(16, ge=0, help="a frame is still when its observation and the next one's "
+                                                   "differ in at most this many pixels")
+
+
+@dataclass
 class TrainDiffusionConfig:
     data: str = "outputs/targets"
     out_dir: str = "outputs/checkpoints/diffusion"
     diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
+    still_frames: StillFramesConfig = field(default_factory=StillFramesConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)

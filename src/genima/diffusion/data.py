@@ -172,6 +172,27 @@ def flatten_views(batch: dict[str, Any]) -> dict[str, Any]:
     return flat
 
 
+def changed_pixels(observations: np.ndarray) -> np.ndarray:
+    """(T - 1,) pixels where each observation differs from the next one by more than
+    :data:`CHANGED_THRESHOLD` in some channel; ``observations`` (T, ..., H, W, 3) uint8."""
+    obs = np.asarray(observations, dtype=np.int16)
+    changed = np.abs(np.diff(obs, axis=0)).max(axis=-1) > CHANGED_THRESHOLD
+    return changed.reshape(len(changed), -1).sum(axis=1)
+
+
+def moving_frames(store: EpisodeStore, keys: Sequence[EpisodeKey], max_changed_pixels: int) -> list[Frame]:
+    """The frames of some episodes but those where the robot stands still: a frame whose observation differs from
+    the next one's in at most ``max_changed_pixels`` pixels is left out, so of each still run only the last
+    frame stays (its target is the furthest ahead of the run)."""
+    frames: list[Frame] = []
+    for key in keys:
+        with store.open(key) as r:
+            changed = changed_pixels(r["observation"][:])
+        frames += [Frame(key, t) for t in range(len(changed) + 1)
+                   if t == len(changed) or changed[t] > max_changed_pixels]
+    return frames
+
+
 def spread_frames(dataset: DiffusionPairs, n: int, seed: int = 0) -> list[Frame]:
     """``n`` frames spread evenly over a dataset's frames (reproducible; used for validation samples)."""
     if n >= len(dataset.frames):

@@ -9,7 +9,15 @@ from genima.config import to_dict
 from genima.constants import VIEW_ORDER
 from genima.diffusion.backends import build_backend
 from genima.diffusion.config import TrainDiffusionConfig, resolve_defaults
-from genima.diffusion.data import DiffusionPairs, check_views, open_pairs, prompts_of, split_keys, spread_frames
+from genima.diffusion.data import (
+    DiffusionPairs,
+    check_views,
+    moving_frames,
+    open_pairs,
+    prompts_of,
+    split_keys,
+    spread_frames,
+)
 from genima.diffusion.module import DiffusionModule
 from genima.log import get_logger
 from genima.training import fit
@@ -25,7 +33,9 @@ def build(cfg: TrainDiffusionConfig) -> tuple[Callable[[], DiffusionModule], Dif
     store = open_pairs(cfg.data, cfg.diffusion.target)
     check_views(store)
     train_keys, held_keys = split_keys(store, cfg.validation.episodes_per_task)
-    train_set = DiffusionPairs(store, train_keys, cfg.augment.color_jitter, cfg.augment.crop_padding)
+    still = cfg.still_frames
+    frames = moving_frames(store, train_keys, still.max_changed_pixels) if still.drop else None
+    train_set = DiffusionPairs(store, train_keys, cfg.augment.color_jitter, cfg.augment.crop_padding, frames)
     val_set = None
     if held_keys:
         held = DiffusionPairs(store, held_keys)
