@@ -171,6 +171,10 @@ def test_report_shows_the_drops_the_scaling_and_the_hallucination_score(tmp_path
                                scaling=[str(tmp_path / "scaling")])) == 0
     md = (out / "report.md").read_text()
     assert "## Perturbation drops (paper Fig. 5)" in md
+    headings = [line for line in md.splitlines() if line.startswith("## ")]
+    assert len(headings) == len(set(headings))  # each chart sits in its table's section, under one heading
+    scaling = md.split("## Scaling with training compute")[1]
+    assert scaling.index("plots/scaling.png") < scaling.index("| error | 500 |")
     assert "| act | lighting | 60.0 | 20.0 | +40.0 | 10 |" in md  # paired on the same ten seeds
     assert "| scaling (error) |" not in md and "| error | 500 | 12.5 | 64 | 1.25 | 3.00 |" in md
     hallucination = next(line for line in md.splitlines() if line.startswith("| geometric |"))

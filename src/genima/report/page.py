@@ -19,6 +19,7 @@ import csv
 import html
 import io
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -252,16 +253,15 @@ def run(cfg: ReportConfig) -> int:
     sections: list[Section] = []
     drops = perturbation_drops(pert)
     if drops:
-        figures["Perturbations: the drop (paper Fig. 5)"] = str(
-            plots.perturbation_drops(drops, out_dir / "plots" / "perturbation_drops.png").relative_to(out_dir))
-        sections.append(drop_section(drops))
+        chart = plots.perturbation_drops(drops, out_dir / "plots" / "perturbation_drops.png")
+        sections.append(replace(drop_section(drops), figure=str(chart.relative_to(out_dir))))
     scaling_runs = find_runs(cfg.scaling, required=False)
     points = error_points(cfg.scaling) + success_points(main + scaling_runs)
     if points:
         oracle = next((r.mean for r in main if r.agent == "oracle"), None)
-        figures["Scaling with training compute"] = str(
-            plots.scaling(points, out_dir / "plots" / "scaling.png").relative_to(out_dir))
-        sections.append(scaling_section(points, extrapolate(points, oracle) if oracle is not None else None))
+        chart = plots.scaling(points, out_dir / "plots" / "scaling.png")
+        sections.append(replace(scaling_section(points, extrapolate(points, oracle) if oracle is not None else None),
+                                figure=str(chart.relative_to(out_dir))))
     hallucination = hallucination_section(main)
     if hallucination is not None:
         sections.append(hallucination)

@@ -14,7 +14,7 @@ from genima.report.scaling import ScalingPoint
 
 @dataclass(frozen=True)
 class Section:
-    """A titled table with a note under it."""
+    """A titled table with a note under it, and its chart above it."""
 
     stem: str  # its records' file, plots/<stem>.json
     title: str
@@ -22,10 +22,11 @@ class Section:
     rows: list[list[str]]
     note: str = ""
     records: list[dict[str, Any]] = field(default_factory=list)  # the same numbers for plots/<stem>.json
+    figure: str = ""  # its chart (a path relative to the page), shown above the table
 
     def markdown(self) -> list[str]:
-        lines = [f"## {self.title}", "", "| " + " | ".join(self.header) + " |",
-                 "|---|" + "---:|" * (len(self.header) - 1)]
+        lines = [f"## {self.title}", ""] + ([f"![{self.title}]({self.figure})", ""] if self.figure else [])
+        lines += ["| " + " | ".join(self.header) + " |", "|---|" + "---:|" * (len(self.header) - 1)]
         lines += ["| " + " | ".join(row) + " |" for row in self.rows]
         return lines + (["", self.note, ""] if self.note else [""])
 
