@@ -181,7 +181,7 @@ def changed_pixels(observations: np.ndarray) -> np.ndarray:
 
 
 def moving_frames(store: EpisodeStore, keys: Sequence[EpisodeKey], max_changed_pixels: int) -> list[Frame]:
-    """The frames of some episodes but those where the robot stands still: a frame whose observation differs from
+    """The frames of some episodes except those where the robot stands still: a frame whose observation differs from
     the next one's in at most ``max_changed_pixels`` pixels is left out, so of each still run only the last
     frame stays (its target is the furthest ahead of the run)."""
     frames: list[Frame] = []

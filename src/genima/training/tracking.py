@@ -95,7 +95,7 @@ def _has_netrc_key() -> bool:
 
 def finish_runs(loggers: list[Any]) -> None:
     """End the wandb runs a training stage started. Lightning leaves them open, and a later stage in the same
-    process (a sweep, ``genima ablations``, the test suite) would then log into the old run instead of its own."""
+    process (a sweep run from Python, the test suite) would then log into the old run instead of its own."""
     from lightning.pytorch.loggers import WandbLogger
 
     for logger in loggers:
