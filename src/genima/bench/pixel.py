@@ -19,12 +19,12 @@ from typing import Any
 
 import torch
 
-from genima.bench.common import print_table, profile_path, save_results
+from genima.bench.common import print_table, profile_path, profile_section, save_results
 from genima.bench.config import BenchConfig
 from genima.diffusion.backends import build_backend
-from genima.diffusion.config import resolve_defaults
+from genima.diffusion.config import TrainDiffusionConfig, resolve_defaults
 from genima.log import get_logger
-from genima.sections import load_config
+from genima.targets.config import RenderConfig
 
 log = get_logger(__name__)
 
@@ -36,8 +36,8 @@ def profile_backend(profile: str | Path) -> tuple[Any, int, int]:
     """(a random-weight pixel backend, the tiled image size, the sampling steps) of a profile's
     ``train_diffusion`` and ``render`` sections."""
     path = profile_path(profile)
-    cfg = resolve_defaults(load_config("train_diffusion", [path]))
-    render = load_config("render", [path])
+    cfg = resolve_defaults(profile_section(TrainDiffusionConfig, path, "train_diffusion"))
+    render = profile_section(RenderConfig, path, "render")
     if cfg.diffusion.backend != "pixel":
         from genima.config import ConfigError
 
