@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up (with dev tools) and run the whole test suite, slow end-to-end tests included, then lint.
 # Pass pytest arguments to narrow it, e.g. scripts/test.sh -m "not slow" tests/data
-# Tests run in TEST_WORKERS processes (default 2; 0 runs them in this one), the slow ones first.
+# Tests run in TEST_WORKERS processes (default 2; 0 runs them in this one), the longest first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh --dev

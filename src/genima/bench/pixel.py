@@ -94,9 +94,7 @@ def time_variants(backend: Any, size: int, steps: int, names: list[str], iters: 
 
 def run(cfg: BenchConfig) -> int:
     torch.set_num_threads(cfg.pixel_threads)
-    names = list(cfg.pixel_variants)
-    if names[0] != "eager":
-        names.insert(0, "eager")
+    names = ["eager", *(n for n in cfg.pixel_variants if n != "eager")]  # the baseline first, once
     report: dict[str, Any] = {}
     rows = []
     for profile in cfg.pixel_profiles:
