@@ -21,6 +21,7 @@ import torch
 
 from genima.bench.common import print_table, profile_path, profile_section, save_results
 from genima.bench.config import BenchConfig
+from genima.config import ConfigError
 from genima.diffusion.backends import build_backend
 from genima.diffusion.config import TrainDiffusionConfig, resolve_defaults
 from genima.log import get_logger
@@ -39,8 +40,6 @@ def profile_backend(profile: str | Path) -> tuple[Any, int, int]:
     cfg = resolve_defaults(profile_section(TrainDiffusionConfig, path, "train_diffusion"))
     render = profile_section(RenderConfig, path, "render")
     if cfg.diffusion.backend != "pixel":
-        from genima.config import ConfigError
-
         raise ConfigError(f"{path}: train_diffusion.diffusion.backend is '{cfg.diffusion.backend}', "
                           "`genima bench pixel` times the pixel backend")
     size = 2 * render.view_size if render.tiled else render.view_size
@@ -52,8 +51,6 @@ def profile_backend(profile: str | Path) -> tuple[Any, int, int]:
 def variant(backend: Any, name: str) -> Any:
     """A copy of ``backend`` prepared as variant ``name`` (:data:`VARIANTS`)."""
     if name not in VARIANTS:
-        from genima.config import ConfigError
-
         raise ConfigError(f"bench pixel: unknown variant '{name}'; known: {list(VARIANTS)}")
     out = copy.deepcopy(backend)
     if "channels_last" in name:
