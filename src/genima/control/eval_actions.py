@@ -22,7 +22,8 @@ from genima.control.config import EvalActionsConfig
 from genima.control.dataset import open_controller_store
 from genima.control.policy import Controller, locate
 from genima.control.train import controller_store_path, split_episodes
-from genima.data.schema import SchemaError
+from genima.data.schema import EpisodeKey, SchemaError
+from genima.data.spread import spread
 from genima.fileio import write_json
 from genima.log import get_logger, progress
 
@@ -50,14 +51,14 @@ def run(cfg: EvalActionsConfig) -> int:
     for key in held_out:
         with store.open(key) as r:
             frames += [(key, t) for t in range(len(r["actions"]))]
-    frames = [frames[i] for i in np.linspace(0, len(frames) - 1, min(cfg.max_frames, len(frames))).round().astype(int)]
+    frames = spread(frames, cfg.max_frames)
     first, chunk, gripper, per_task = [], [], [], {}
     K = controller.chunk_size
     shown = progress(total=len(frames), desc="eval actions", unit="frame")
-    for key in held_out:  # each episode's file opened once, for all its chosen frames
-        steps = [t for k, t in frames if k == key]
-        if not steps:
-            continue
+    chosen: dict[EpisodeKey, list[int]] = {}
+    for key, t in frames:
+        chosen.setdefault(key, []).append(t)
+    for key, steps in chosen.items():  # each episode's file opened once, for all its chosen frames
         with store.open(key) as r:
             views, joints, grip = r["views"], np.asarray(r["joint_positions"][()]), np.asarray(r["gripper_open"][()])
             recorded, goal = np.asarray(r["actions"][()], np.float64), str(r.meta["goal"])

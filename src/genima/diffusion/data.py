@@ -21,6 +21,7 @@ from torchvision.transforms import v2
 
 from genima.constants import VIEW_ORDER
 from genima.data.schema import EpisodeKey, SchemaError
+from genima.data.spread import spread
 from genima.data.store import EpisodeReader, EpisodeStore
 from genima.training.sampling import draw_randomness
 
@@ -195,10 +196,7 @@ def moving_frames(store: EpisodeStore, keys: Sequence[EpisodeKey], max_changed_p
 
 def spread_frames(dataset: DiffusionPairs, n: int, seed: int = 0) -> list[Frame]:
     """``n`` frames spread evenly over a dataset's frames (reproducible; used for validation samples)."""
-    if n >= len(dataset.frames):
-        return list(dataset.frames)
-    idx = np.linspace(0, len(dataset.frames) - 1, n).round().astype(int)
-    return [dataset.frames[i] for i in idx]
+    return spread(dataset.frames, n)
 
 
 def prompts_of(store: EpisodeStore, keys: Sequence[EpisodeKey]) -> list[str]:
