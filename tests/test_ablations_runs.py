@@ -118,3 +118,19 @@ def test_dvc_queues_an_ablation_whose_keys_the_profile_leaves_at_their_defaults(
     cmd = ablations.queue_command(Ablation("a", "2", ("a.x=2",)))
     subprocess.run(cmd, cwd=repo, check=True, capture_output=True, text=True)
     assert "a-2" in _sh(repo, sys.executable, "-m", "dvc", "queue", "status")
+
+
+def test_an_ablation_on_a_machine_without_the_cache_makes_again_what_it_lacks(repo: Path,
+                                                                               monkeypatch: pytest.MonkeyPatch):
+    """A new clone has the committed dvc.lock but neither DVC's cache nor the outputs: the ablation still runs,
+    rebuilding the upstream output from its stage."""
+    import shutil
+
+    shutil.rmtree(repo / ".dvc" / "cache")
+    shutil.rmtree(repo / "outputs")
+    monkeypatch.setattr(ablations, "ABLATIONS", (Ablation("x", "2", ("a.x=2",)),))
+    assert run_all([], PIPELINE, PROFILE, "eval@genima", checked=False) == ["x-2"]
+    assert (repo / "make.log").read_text().split() == ["2"]
+    shown = json.loads(_sh(repo, sys.executable, "-m", "dvc", "exp", "show", "--json"))
+    assert "x-2" in json.dumps(shown)
+    assert _sh(repo, "git", "status", "--porcelain", str(PROFILE)) == ""

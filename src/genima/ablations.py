@@ -86,6 +86,9 @@ ABLATIONS: tuple[Ablation, ...] = (
     *(_one("demos", n, f"collect.episodes_per_task={n}", "collect.pose_sampling=grid",
            "train_diffusion.validation.episodes_per_task=0", "train_controller.val_fraction=0")
       for n in (5, 10, 25, 50)),
+    # Beyond the paper: the pixel model trained without the frames where the robot stands still (one image, many
+    # targets K steps ahead; docs/decisions.md, "Diffusion agent").
+    _one("still_frames", "dropped", "train_diffusion.still_frames.drop=true"),
 )
 
 
@@ -93,7 +96,8 @@ ABLATIONS: tuple[Ablation, ...] = (
 #: (The base's 100 demonstrations per task have random object placements, the demos group's grid ones.)
 BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
-    "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100"}
+    "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
+    "still_frames": "kept"}
 
 
 def find(names: list[str]) -> list[Ablation]:
@@ -186,14 +190,16 @@ def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str
     """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and the outputs of ``target`` and the
     stages upstream of it from DVC's cache. Only those: checking out the whole pipeline would delete the
     persistent outputs of stages that are running or have not been recorded yet (DVC removes an output that
-    ``dvc.lock`` has no hash for), and fail on stages never run."""
+    ``dvc.lock`` has no hash for), and fail on stages never run. An output the cache lacks (a new machine, or a
+    cache that was cleared) stays missing, and the ablation's run makes it again from its stage."""
     lock = pipeline.with_suffix(".lock")
     tracked = [str(p) for p in (profile, lock) if _git("ls-files", str(p)).strip()]
     if str(lock) not in tracked:
         raise AblationError(f"{lock} is not committed: run the base first (`genima repro pipeline={pipeline} "
                             f"name=table1`), then commit {lock} and {profile}")
     _git("checkout", "HEAD", "--", *tracked)
-    subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", "--with-deps", f"{pipeline}:{target}"],
+    subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", "--with-deps", "--allow-missing",
+                    f"{pipeline}:{target}"],
                    check=True, capture_output=True)
 
 
