@@ -86,7 +86,7 @@ class _Sleeper:
 def _pool_in_a_child(pid_dir: Path) -> subprocess.Popen:
     here = str(Path(__file__).parent)
     code = (f"import functools, sys; sys.path.insert(0, {here!r}); from test_workers import _Sleeper; "
-            "from genima.workers import run_jobs; from genima.cli import install_signal_handlers; "
+            "from genima.workers import run_jobs; from genima.signals import install_signal_handlers; "
             "install_signal_handlers(); "
             f"run_jobs([0, 1], functools.partial(_Sleeper, {str(pid_dir)!r}), 2, lambda *a: None, desc='t')")
     proc = subprocess.Popen([sys.executable, "-c", code])

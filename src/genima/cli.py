@@ -14,11 +14,11 @@ import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 from genima import __version__
 from genima.config import ConfigError
 from genima.sections import load_config, sections_like
+from genima.signals import Terminated, install_signal_handlers
 
 
 @dataclass(frozen=True)
@@ -199,27 +199,6 @@ def dispatch(argv: list[str]) -> int:
     if cmd.section is None:
         return int(handler(ns.path) or 0)
     return int(handler(load_config(_section(cmd, ns.section), ns.config, ns.overrides)) or 0)
-
-
-class Terminated(SystemExit):
-    """SIGTERM or SIGHUP arrived (``timeout``, ``docker stop``, SLURM preemption, DVC's queue, a closed terminal):
-    raised in the main thread so that every ``finally`` runs (worker pools stop their workers, writers remove
-    their temporaries) before the process exits with ``128 + signal``."""
-
-    def __init__(self, signum: int):
-        super().__init__(128 + signum)
-        self.signum = signum
-
-
-def install_signal_handlers() -> None:
-    """Turn SIGTERM and SIGHUP into :class:`Terminated` (SIGINT already raises KeyboardInterrupt)."""
-    import signal
-
-    def handler(signum: int, frame: Any) -> None:
-        raise Terminated(signum)
-
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, handler)
 
 
 def main(argv: list[str] | None = None) -> int:

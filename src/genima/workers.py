@@ -11,8 +11,9 @@ parent sends it one at a time over its own pipe, so the parent always knows whic
   retried once in a fresh worker, then treated as an error naming the exit code;
 * a worker whose parent is gone (the parent was SIGKILLed) exits within a second instead of writing on;
 * SIGINT/SIGTERM/SIGHUP to the parent (``timeout``, ``docker stop``, SLURM preemption, DVC's queue) stop
-  every worker before the parent exits (see :func:`genima.cli.main`); finished jobs' outputs are kept, so a
-  rerun resumes.
+  every worker before the parent exits (:mod:`genima.signals`), also when the signal's exception was swallowed
+  where Python ignores exceptions (the pool checks between jobs); finished jobs' outputs are kept, so a rerun
+  resumes.
 
 Workers are started with ``spawn`` by default (no forked GL contexts or torch thread pools) and limit torch
 to one thread each (on 2 cores small ops get far slower with two threads each under load).
@@ -34,6 +35,7 @@ from typing import Any, Generic, TypeVar
 
 from genima.errors import GenimaError
 from genima.log import get_logger, progress
+from genima.signals import raise_if_terminated
 
 log = get_logger("genima.workers")
 
@@ -183,6 +185,7 @@ def run_jobs(jobs: Iterable[J], make_runner: RunnerFactory, workers: int,
             runner = make_runner()
             try:
                 for p in pending:
+                    raise_if_terminated()
                     try:
                         result = runner(p.job)
                     except Exception as exc:
@@ -221,6 +224,7 @@ def _run_in_processes(queue: list[_Pending], make_runner: RunnerFactory, workers
                     w.pending = queue.pop(0)
                     w.conn.send(w.pending.job)
             wait([w.conn for w in pool] + [w.proc.sentinel for w in pool], timeout=5.0)
+            raise_if_terminated()
             for w in list(pool):
                 outstanding -= _drain(w, finish, fail)
                 if not w.proc.is_alive():
