@@ -134,3 +134,16 @@ def test_an_ablation_on_a_machine_without_the_cache_makes_again_what_it_lacks(re
     shown = json.loads(_sh(repo, sys.executable, "-m", "dvc", "exp", "show", "--json"))
     assert "x-2" in json.dumps(shown)
     assert _sh(repo, "git", "status", "--porcelain", str(PROFILE)) == ""
+
+
+def test_restoring_the_base_keeps_an_output_whose_recorded_version_the_cache_lacks(repo: Path) -> None:
+    out = repo / "outputs/results/a.txt"
+    out.write_text("made again")  # an edited output: DVC's cache holds the recorded version
+    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    assert out.read_text() == "1"
+    import shutil
+
+    shutil.rmtree(repo / ".dvc" / "cache")
+    out.write_text("made again on a new machine")  # the recorded version is nowhere: checkout would delete it
+    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    assert out.read_text() == "made again on a new machine"

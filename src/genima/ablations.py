@@ -25,6 +25,7 @@ tiled views and 100 demonstrations per task.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -109,19 +110,24 @@ def find(names: list[str]) -> list[Ablation]:
     return [known[n] for n in names] if names else list(ABLATIONS)
 
 
+def _upstream(repo: Any, pipeline: Path, target: str) -> list[Any]:
+    """The DVC stages of ``pipeline`` that ``target`` needs, itself included."""
+    import networkx as nx
+
+    stages = [s for s in repo.index.stages if s.path_in_repo == str(pipeline)]
+    found = next((s for s in stages if s.addressing.endswith(f":{target}")), None)
+    if found is None:
+        raise AblationError(f"{pipeline}: no stage '{target}'")
+    return [found, *nx.descendants(repo.index.graph, found)]
+
+
 def tracked_params(root: Path = Path()) -> set[str]:
     """The params of the results profile that the stages upstream of Genima's evaluation (itself included)
     track, as DVC sees them."""
-    import networkx as nx
     from dvc.repo import Repo
 
-    repo = Repo(str(root))
-    stages = [s for s in repo.index.stages if s.path_in_repo == str(PIPELINE)]
-    target = next((s for s in stages if s.addressing.endswith(f":{TARGET}")), None)
-    if target is None:
-        raise AblationError(f"{PIPELINE}: no stage '{TARGET}'")
     keys: set[str] = set()
-    for stage in [target, *nx.descendants(repo.index.graph, target)]:
+    for stage in _upstream(Repo(str(root)), PIPELINE, TARGET):
         for dep in stage.deps:
             if dep.__class__.__name__ == "ParamsDependency" and Path(dep.def_path) == PROFILE:
                 keys.update(dep.params)
@@ -190,17 +196,25 @@ def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str
     """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and the outputs of ``target`` and the
     stages upstream of it from DVC's cache. Only those: checking out the whole pipeline would delete the
     persistent outputs of stages that are running or have not been recorded yet (DVC removes an output that
-    ``dvc.lock`` has no hash for), and fail on stages never run. An output the cache lacks (a new machine, or a
-    cache that was cleared) stays missing, and the ablation's run makes it again from its stage."""
+    ``dvc.lock`` has no hash for), and fail on stages never run.
+
+    An output whose recorded version the cache lacks (a new machine, a cleared cache) is left as the workspace
+    has it: DVC's checkout would delete it without putting anything back. The ablation's run then brings it up
+    to date from its stage, which resumes what is there (or makes it when it is missing)."""
+    from dvc.repo import Repo
+
     lock = pipeline.with_suffix(".lock")
     tracked = [str(p) for p in (profile, lock) if _git("ls-files", str(p)).strip()]
     if str(lock) not in tracked:
         raise AblationError(f"{lock} is not committed: run the base first (`genima repro pipeline={pipeline} "
                             f"name=table1`), then commit {lock} and {profile}")
     _git("checkout", "HEAD", "--", *tracked)
-    subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", "--with-deps", "--allow-missing",
-                    f"{pipeline}:{target}"],
-                   check=True, capture_output=True)
+    repo = Repo(".")
+    cached = sorted({os.path.relpath(out.fs_path) for stage in _upstream(repo, pipeline, target) for out in stage.outs
+                     if out.hash_info and out.hash_info.value and repo.cache.local.exists(out.hash_info.value)})
+    if cached:
+        subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", *cached], check=True,
+                       capture_output=True)
 
 
 def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET,
