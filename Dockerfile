@@ -38,10 +38,11 @@ RUN groupadd --gid 10001 genima \
 
 WORKDIR /genima
 
-# Dependencies only, read from pyproject.toml (pinned there), so a source change reuses this layer.
+# Dependencies only, read from pyproject.toml (pinned there; with the lerobot extra for genima export/import
+# lerobot), so a source change reuses this layer.
 COPY pyproject.toml README.md ./
 RUN python3 -m venv "$VIRTUAL_ENV" \
-    && python -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]))' \
+    && python -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; print("\n".join(p["dependencies"] + p["optional-dependencies"]["lerobot"]))' \
         > /tmp/requirements.txt \
     && pip install --no-cache-dir -r /tmp/requirements.txt \
     && rm /tmp/requirements.txt

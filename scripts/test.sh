@@ -5,6 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh --dev
+# LeRobot's own environment for the LeRobot interoperability test (Python 3.12; without it the test is skipped)
+scripts/lerobot_env.sh || { [[ $? == 3 ]] && echo "test: no Python 3.12, so the LeRobot test will be skipped" >&2; } \
+  || exit 1
 export WANDB_MODE=offline WANDB_SILENT=true HF_HUB_OFFLINE=1 MUJOCO_GL=egl PYOPENGL_PLATFORM=egl
 VENV="${GENIMA_VENV:-.venv}"
 "$VENV/bin/ruff" check src tests

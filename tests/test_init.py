@@ -15,13 +15,14 @@ REPOSITORY_TESTS = {"test_docker.py": "Dockerfile"}
 #: stages (control, diffusion) know nothing of each other.
 LAYERS: list[set[str]] = [
     {"errors", "constants", "__init__"},
-    {"log", "gl", "seeding", "camera"},
+    {"log", "gl", "seeding", "camera", "signals"},
     {"fileio", "config"},
     {"identity", "workers"},
     {"data"},
     {"training"},
     {"sim"},
     {"rig"},
+    {"lerobot"},
     {"targets"},
     {"control", "diffusion"},
     {"agents"},

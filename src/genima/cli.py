@@ -65,6 +65,10 @@ COMMANDS: tuple[Command, ...] = (
             "check a rig's calibration file and show its cameras"),
     Command(("rig", "from-sim"), "rig_from_sim", "genima.rig.sim:run",
             "a calibration file and a real-like recording from simulated demos"),
+    Command(("export", "lerobot"), "export_lerobot", "genima.lerobot.export:run",
+            "an episode store as a LeRobotDataset v3 (lossless PNG frames) for LeRobot's policies and tools"),
+    Command(("import", "lerobot"), "import_lerobot", "genima.lerobot.importer:run",
+            "a LeRobotDataset v3 into an episode store (a genima export exactly, others as a recording)"),
     Command(("checkpoint", "convert"), None, "genima.control.convert:convert_command",
             "rewrite an older genima's pickled checkpoints safely (unpickles them once: only files you trust)"),
 )

@@ -16,6 +16,7 @@ from genima.config import ConfigError, load_section
 from genima.control.config import EvalActionsConfig, TrainControllerConfig
 from genima.diffusion.config import EvalTargetsConfig, TrainDiffusionConfig
 from genima.evaluate.config import AblationsConfig, EvalConfig
+from genima.lerobot.config import ExportLerobotConfig, ImportLerobotConfig
 from genima.quickstart import QuickstartConfig
 from genima.report.config import ReportConfig
 from genima.repro import ReproConfig
@@ -73,6 +74,8 @@ class GenimaConfig:
     sim_preview: PreviewConfig = field(default_factory=PreviewConfig)
     render_preview: RenderPreviewConfig = field(default_factory=RenderPreviewConfig)
     rig_from_sim: RigFromSimConfig = field(default_factory=RigFromSimConfig)
+    export_lerobot: ExportLerobotConfig = field(default_factory=ExportLerobotConfig)
+    import_lerobot: ImportLerobotConfig = field(default_factory=ImportLerobotConfig)
 
 
 SECTIONS: tuple[str, ...] = tuple(f.name for f in fields(GenimaConfig) if f.name != "profile")
