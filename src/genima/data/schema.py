@@ -56,7 +56,7 @@ class DatasetInfo:
     cameras: list[dict[str, Any]] = field(default_factory=list)  # Camera.to_dict() of the nominal cameras
     link_names: list[str] = field(default_factory=lambda: list(LINK_NAMES))
     extra: dict[str, Any] = field(default_factory=dict)
-    #: Zstd level for new episodes: 9 balances write speed and size; 15 is smaller than .npz but ~5x slower
+    #: Zstd level for new episodes: 9 is half the size of .npz at twice its write speed (docs/benchmarks.md)
     compression_level: int = 9
     schema_version: int = SCHEMA_VERSION
     format: str = FORMAT_NAME

@@ -2,8 +2,9 @@
 
 Why HDF5 per episode (docs/decisions.md): each episode file is written under a temporary name and renamed
 when complete, so an interrupted writer never leaves half an episode and never touches earlier ones;
-appending a dataset is adding files; images are chunked one (step, view) per chunk and compressed with Zstd,
-so reading one (episode, step, view) decompresses ~one image; Fletcher-32 checksums per chunk let
+appending a dataset is adding files; images are chunked one view and four steps per chunk and compressed with
+Zstd, so reading one (episode, step, view) decompresses four images, not the episode; Fletcher-32 checksums per
+chunk let
 ``genima data validate`` find corrupted bytes, and a truncated file fails to open.
 """
 
@@ -34,18 +35,29 @@ def _compression(clevel: int) -> dict[str, Any]:
     return {**hdf5plugin.Zstd(clevel=clevel), "fletcher32": True}
 
 
+#: Steps of one view per image chunk. Neighbouring frames share most of their pixels, so Zstd compresses four
+#: together to about half the size of one per chunk, and writes them faster (docs/benchmarks.md, "store"). A
+#: single (step, view) read decompresses the four, still far faster than reading a whole ``.npz``.
+IMAGE_CHUNK_STEPS = 4
+#: Steps per chunk of the small per-step arrays (joints, actions, poses): one chunk of a few bytes per step
+#: would cost more in chunk headers and checksums than its data.
+ARRAY_CHUNK_STEPS = 16
+
+
 def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
-    """One step per chunk; images additionally one view per chunk (random access to a single view)."""
+    """The chunk shape of a per-step array of step shape ``shape``: images one view and
+    :data:`IMAGE_CHUNK_STEPS` steps per chunk (random access to a single view), other arrays
+    :data:`ARRAY_CHUNK_STEPS` steps."""
     if len(shape) == 4 and shape[-1] in (3, 4):  # (V, H, W, C) images
-        return (1, 1, *shape[1:])
-    return (1, *shape)
+        return (IMAGE_CHUNK_STEPS, 1, *shape[1:])
+    return (ARRAY_CHUNK_STEPS, *shape)
 
 
 class EpisodeWriter:
     """Streams the steps of one episode into a temporary file; :meth:`commit` renames it into place.
 
-    Steps are buffered and written in blocks of :attr:`BLOCK` (one resize and one write per array per block;
-    chunks stay one step, or one (step, view) image, each). Use as a context manager: an exception inside
+    Steps are buffered and written in blocks of :attr:`BLOCK` (one resize and one write per array per block, a
+    whole number of chunks). Use as a context manager: an exception inside
     the block discards the temporary file, and the dataset keeps only complete episodes.
     """
 
