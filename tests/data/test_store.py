@@ -31,8 +31,10 @@ def test_random_access_reads_one_view(tmp_path: Path) -> None:
     store = make_demos(tmp_path, episodes=1)
     ep = make_episode(seed=0)
     with store.open(EpisodeKey("open_drawer", 0)) as r:
-        assert r["rgb"].chunks == (1, 1, 32, 32, 3)  # one (step, view) per chunk
+        assert r["rgb"].chunks == (4, 1, 32, 32, 3)  # one view of four steps per chunk
+        assert r["joint_positions"].chunks == (16, 7)
         assert np.array_equal(r["rgb"][3, 2], ep.rgb[3, 2])
+        assert np.array_equal(r["rgb"][5], ep.rgb[5])  # the last, partial chunk
         assert r.num_steps == 6
 
 

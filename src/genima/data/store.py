@@ -4,8 +4,7 @@ Why HDF5 per episode (docs/decisions.md): each episode file is written under a t
 when complete, so an interrupted writer never leaves half an episode and never touches earlier ones;
 appending a dataset is adding files; images are chunked one view and four steps per chunk and compressed with
 Zstd, so reading one (episode, step, view) decompresses four images, not the episode; Fletcher-32 checksums per
-chunk let
-``genima data validate`` find corrupted bytes, and a truncated file fails to open.
+chunk let ``genima data validate`` find corrupted bytes, and a truncated file fails to open.
 """
 
 from __future__ import annotations
