@@ -48,6 +48,8 @@ class BenchConfig:
     eval_episodes: int = value(4, ge=1, help="episodes per task and run")
     eval_agents: list[str] = value(["expert", "genima"], help="agents measured (genima needs trained checkpoints)")
     eval_workers: list[int] = value([1, 2], help="worker counts compared (the first is the baseline)")
+    eval_checkpoints: int = value(1, ge=1, help="the newest N checkpoints of each model per run (the paper's "
+                                               "protocol: 3), all in one worker pool")
     eval_diffusion_checkpoint: str = "outputs/checkpoints/diffusion"
     eval_controller_checkpoint: str = "outputs/checkpoints/controller"
     eval_image_size: int = value(128, ge=16, help="camera images of the benchmark episodes")

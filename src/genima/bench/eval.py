@@ -28,13 +28,16 @@ from genima.sim.config import SimConfig
 
 log = get_logger("genima.bench")
 
+#: Agents that load no checkpoint (one set, whatever ``eval_checkpoints`` says).
+NO_CHECKPOINTS = ("expert",)
 #: Parts of an episode's time, in the order they are reported.
 PARTS = ("sim", "obs_render", "render", "diffusion", "controller", "expert")
 
 
 def _eval_cfg(cfg: BenchConfig, agent: str, workers: int, out_dir: Path) -> EvalConfig:
     return EvalConfig(agent=agent, tasks=list(cfg.eval_tasks), episodes=cfg.eval_episodes, workers=workers,
-                      out_dir=str(out_dir), diffusion_checkpoint=cfg.eval_diffusion_checkpoint,
+                      checkpoints=cfg.eval_checkpoints if agent not in NO_CHECKPOINTS else 1, out_dir=str(out_dir),
+                      diffusion_checkpoint=cfg.eval_diffusion_checkpoint,
                       controller_checkpoint=cfg.eval_controller_checkpoint, train_demos="", videos=0,
                       sim=SimConfig(image_size=cfg.eval_image_size))
 
@@ -99,7 +102,8 @@ def run(cfg: BenchConfig) -> int:
     path = save_results(cfg.out_dir, "eval", {"config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__
                                                          if k.startswith("eval_")},
                                               "results": results, "skipped": skipped})
-    print_table(f"eval benchmark ({', '.join(cfg.eval_tasks)}, {cfg.eval_episodes} episodes per task, "
+    print_table(f"eval benchmark ({', '.join(cfg.eval_tasks)}, {cfg.eval_episodes} episodes per task and "
+                f"checkpoint, {cfg.eval_checkpoints} checkpoint(s), "
                 f"{cfg.eval_image_size}px) -> {path}", rows,
                 ("agent", "workers", "episodes", "wall s", "episodes/min", "vs 1 worker",
                  "episodes/min w/o start-up", "vs 1 worker", "success",
