@@ -2,11 +2,10 @@
 recording without anything only the simulator knows, rendered through the calibration, give the training data
 of rendering the sim demos themselves.
 
-Everything the static cameras and the joints decide is identical bit for bit. The wrist view is not, and cannot
-be: the simulator's recorded wrist pose (and its images) lag the recorded joints by one 2-ms physics substep
-(MuJoCo's camera poses are those of the substep's start), while the calibration computes the camera from the
-recorded joints, correctly for them. The tests bound that lag and check the computed pose against MuJoCo's own
-camera for the same joints.
+The rendered training data is the same: the static cameras' bit for bit; the wrist camera, which the
+calibration computes from the recorded joints and the simulator takes from MuJoCo after its forward pass, to
+floating-point rounding (its pose within 1e-6 m, the spheres drawn with it the same pixels but for about one in
+5,000, at their edges).
 """
 
 from __future__ import annotations
@@ -85,15 +84,11 @@ def test_rendered_training_data_is_that_of_the_sim_demos(rehearsal):
                     x, y = np.stack([untile(i) for i in x]), np.stack([untile(i) for i in y])
                 if name in ("observation", "target", "views", "sphere_uv", "sphere_visible"):  # per view
                     assert np.array_equal(x[:, STATIC], y[:, STATIC]), (variant, key, name)
-                    no_spheres = name == "observation" or variant == "controller_rgb" or (
-                        variant == "susie" and name == "target")
-                    if no_spheres or name == "sphere_visible":
-                        assert np.array_equal(x[:, 0], y[:, 0]), (variant, key, name)
-                    elif name == "sphere_uv":  # the wrist-view spheres' centres: sub-pixel apart
+                    if name == "sphere_uv":  # the wrist's sphere centres: to rounding
                         seen = a["sphere_visible"][:, 0].astype(bool)
-                        assert np.abs(x[:, 0] - y[:, 0])[seen].max() < 0.5, (variant, key)
-                    else:  # the wrist-view spheres' edges
-                        assert (x[:, 0] != y[:, 0]).any(-1).mean() < 0.2, (variant, key, name)
+                        assert np.abs(x[:, 0] - y[:, 0])[seen].max() < 1e-3, (variant, key)
+                    else:
+                        assert (x[:, 0] != y[:, 0]).any(-1).mean() < 1e-3, (variant, key, name)
                 else:
                     assert np.array_equal(x, y), (variant, key, name)
 
@@ -101,7 +96,7 @@ def test_rendered_training_data_is_that_of_the_sim_demos(rehearsal):
 @pytest.mark.slow
 def test_the_wrist_camera_is_computed_from_the_joints(rehearsal):
     """Against MuJoCo's camera for the recorded joints (the geometry of the calibration), and against the
-    simulator's recorded wrist poses (which lag by one physics substep)."""
+    simulator's recorded wrist poses."""
     import mujoco
 
     from genima.sim.config import SimConfig
@@ -123,8 +118,8 @@ def test_the_wrist_camera_is_computed_from_the_joints(rehearsal):
             np.testing.assert_allclose(computed[t, 0, :3, 3], physics.data.cam_xpos[wrist], atol=1e-5)
             R = physics.data.cam_xmat[wrist].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])  # MuJoCo -> OpenCV axes
             np.testing.assert_allclose(computed[t, 0, :3, :3], R, atol=1e-5)
-        lag = np.linalg.norm(computed[:, 0, :3, 3] - recorded[:, 0, :3, 3], axis=-1)
-        assert lag[0] < 1e-5 and lag.max() < 2e-3  # at rest identical; moving, at most the arm's travel in 2 ms
+        gap = np.linalg.norm(computed[:, 0, :3, 3] - recorded[:, 0, :3, 3], axis=-1)
+        assert gap.max() < 1e-6  # the recorded wrist camera is that of the recorded joints (float32 kinematics)
 
 
 @pytest.mark.slow

@@ -108,9 +108,16 @@ class Physics:
 
     # --- control -------------------------------------------------------------------------------------
     def step(self, joint_targets: np.ndarray, gripper_open: float) -> None:
-        """One 20 Hz control step; raises :class:`SimulationUnstable` on NaN or exploding velocities."""
+        """One 20 Hz control step; raises :class:`SimulationUnstable` on NaN or exploding velocities.
+
+        Ends with a forward pass: ``mj_step`` leaves body, camera and contact quantities at the start of its last
+        substep, one 2-ms substep behind the joint positions it integrated. Without it the images, the wrist
+        camera's pose and the success checks would lag the recorded joints (and a calibration computing the
+        wrist camera from those joints would disagree with the recorded images). The dynamics do not change.
+        """
         self.gripper_command = self._control_step(self.data, joint_targets, gripper_open)
         self.check_stable()
+        mujoco.mj_forward(self.model, self.data)
 
     def _control_step(self, data: mujoco.MjData, joint_targets: np.ndarray, gripper_open: float) -> float:
         data.ctrl[self.arm_ctrl] = np.clip(joint_targets[:NUM_JOINTS], robot.JOINT_LOWER, robot.JOINT_UPPER)
