@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from genima.config import value
 
@@ -15,7 +15,7 @@ class ExportLerobotConfig:
     out_dir: str = value("outputs/lerobot", help="the LeRobotDataset root to create (must not exist)")
     repo_id: str = value("", help="the dataset's Hub id, e.g. lab/genima-demos; empty: genima/<demos folder name>")
     robot_type: str = value("panda", help="info.json's robot_type")
-    tasks: list[str] = field(default_factory=list)  # the tasks to export; empty: all of them
+    tasks: list[str] = value([], help="the tasks to export; empty: all of them")
     data_file_mb: float = value(100.0, gt=0, help="start a new data parquet file beyond this many MB (LeRobot's "
                                              "default)")
 
@@ -28,8 +28,8 @@ class ImportLerobotConfig:
     out_dir: str = value("outputs/demos/imported", help="the episode store to create (must not exist)")
     # Datasets that genima did not write are read as recordings (kind recorded_demos): each view's image key,
     # the state's layout and the gripper's reading.
-    image_keys: list[str] = field(default_factory=list)  # one per view, in genima's view order; empty:
-    # observation.images.<view> for wrist, front, right_shoulder, left_shoulder
+    image_keys: list[str] = value([], help="the image feature of each view, in genima's view order (wrist, front, "
+                                          "right_shoulder, left_shoulder); empty: observation.images.<view>")
     state_key: str = value("observation.state", help="joint positions (7) then the gripper in each state")
     gripper_index: int = value(7, ge=0, help="where the gripper's reading sits in the state")
     gripper_open_above: float = value(0.5, help="the gripper counts as open when its reading is above this")
