@@ -77,18 +77,13 @@ def _frames(arrays: dict[str, np.ndarray], static: set[str], views: list[str], f
     return cols
 
 
-def _episode_stats(cols: dict[str, list], features: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
-    out = {}
-    for key, ft in features.items():
-        if ft["dtype"] == "image":
-            from PIL import Image
-
-            picked = spread(cols[key], IMAGE_STATS_FRAMES)
-            images = np.stack([np.asarray(Image.open(io.BytesIO(c["bytes"]))) for c in picked])
-            out[key] = layout.stats(images, image=True)
-        else:
-            out[key] = layout.stats(np.asarray(cols[key]))
-    return out
+def _episode_stats(cols: dict[str, list], rgb: np.ndarray, views: list[str],
+                   features: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
+    """LeRobot's per-episode statistics; the images' from ``rgb`` (T, V, H, W, 3) at up to
+    :data:`IMAGE_STATS_FRAMES` frames spread over the episode."""
+    picked = spread(range(len(rgb)), IMAGE_STATS_FRAMES)
+    out = {image_key(v): layout.stats(rgb[picked, i], image=True) for i, v in enumerate(views)}
+    return out | {k: layout.stats(np.asarray(cols[k])) for k, ft in features.items() if ft["dtype"] != "image"}
 
 
 def _write_data(path: Path, rows: dict[str, list], features: dict[str, Any]) -> None:
@@ -145,7 +140,7 @@ def export(cfg: ExportLerobotConfig) -> Path:
             cols = _frames(arrays, static, views, features, e, first, task_index)
             T = len(cols["index"])
             cols["timestamp"] = [np.float32(t / fps) for t in range(T)]
-            ep_stats.append(_episode_stats(cols, features))
+            ep_stats.append(_episode_stats(cols, arrays["rgb"], views, features))
             chunk, file = layout.chunk_file(file_no)
             episodes.append({"episode_index": e, "tasks": [task], "length": T, "data/chunk_index": chunk,
                              "data/file_index": file, "dataset_from_index": first, "dataset_to_index": first + T,
