@@ -59,6 +59,11 @@ def _decode(cell: Any, where: str) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(cell["bytes"])).convert("RGB"))
 
 
+def _views(cols: dict[str, list], keys: list[str], where: str) -> np.ndarray:
+    """The frames of the image columns ``keys``, decoded, as (T, V, H, W, 3) uint8."""
+    return np.stack([np.stack([_decode(c, where) for c in cols[k]]) for k in keys], axis=1)
+
+
 class _DataFiles:
     """The data parquet files, each read once while its episodes are imported."""
 
@@ -119,8 +124,7 @@ def _import_genima(root: Path, info: dict[str, Any], cfg: ImportLerobotConfig) -
                 raise LerobotFormatError(f"{root / layout.GENIMA}: no entry for episode {ep['episode_index']}")
             cols = data.rows(ep, [image_key(v) for v in views] + [EXTRA + n for n in arrays])
             where = f"{root}: episode {ep['episode_index']}"
-            per_step = {"rgb": np.stack([np.stack([_decode(c, where) for c in cols[image_key(v)]]) for v in views],
-                                        axis=1)}
+            per_step = {"rgb": _views(cols, [image_key(v) for v in views], where)}
             static = {}
             for name, ft in arrays.items():
                 a = np.asarray(cols[EXTRA + name], dtype=ft["dtype"])
@@ -165,7 +169,7 @@ def _import_recording(root: Path, info: dict[str, Any], cfg: ImportLerobotConfig
         for ep in progress(_episodes(root), desc="import lerobot", unit="ep"):
             cols = data.rows(ep, [*keys, cfg.state_key, *([cfg.action_key] if use_actions else [])])
             where = f"{root}: episode {ep['episode_index']}"
-            rgb = np.stack([np.stack([_decode(c, where) for c in cols[k]]) for k in keys], axis=1)
+            rgb = _views(cols, keys, where)
             state = np.asarray(cols[cfg.state_key], dtype=np.float64).reshape(len(rgb), -1)
             goal = str(next(iter(ep["tasks"]), ""))
             task = cfg.task or _task_name(goal)
