@@ -13,10 +13,12 @@ from genima.bench.eval import _eval_cfg, run
 
 
 def test_the_checkpoints_asked_for_reach_the_agents_that_load_them(tmp_path: Path) -> None:
+    from genima.evaluate.checkpoints import checkpoint_sets
+
     cfg = BenchConfig(eval_checkpoints=3)
     assert _eval_cfg(cfg, "genima", 2, tmp_path).checkpoints == 3
-    assert _eval_cfg(cfg, "expert", 2, tmp_path).checkpoints == 1
     assert _eval_cfg(cfg, "genima", 2, tmp_path).workers == 2
+    assert len(checkpoint_sets(None, None, _eval_cfg(cfg, "expert", 2, tmp_path).checkpoints)) == 1  # loads none
 
 
 @pytest.mark.slow

@@ -28,15 +28,13 @@ from genima.sim.config import SimConfig
 
 log = get_logger("genima.bench")
 
-#: Agents that load no checkpoint (one set, whatever ``eval_checkpoints`` says).
-NO_CHECKPOINTS = ("expert",)
 #: Parts of an episode's time, in the order they are reported.
 PARTS = ("sim", "obs_render", "render", "diffusion", "controller", "expert")
 
 
 def _eval_cfg(cfg: BenchConfig, agent: str, workers: int, out_dir: Path) -> EvalConfig:
     return EvalConfig(agent=agent, tasks=list(cfg.eval_tasks), episodes=cfg.eval_episodes, workers=workers,
-                      checkpoints=cfg.eval_checkpoints if agent not in NO_CHECKPOINTS else 1, out_dir=str(out_dir),
+                      checkpoints=cfg.eval_checkpoints, out_dir=str(out_dir),
                       diffusion_checkpoint=cfg.eval_diffusion_checkpoint,
                       controller_checkpoint=cfg.eval_controller_checkpoint, train_demos="", videos=0,
                       sim=SimConfig(image_size=cfg.eval_image_size))
