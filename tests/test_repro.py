@@ -121,3 +121,12 @@ def test_stage_commands_find_this_environments_tools_without_activation(project:
     monkeypatch.setenv("PATH", "/usr/bin:/bin")  # the environment not activated
     run_stages(plan(project / "dvc.yaml", ["where"]), 1, project / "logs")
     assert (project / "prefix.txt").read_text().strip() == sys.prefix
+
+
+def test_stages_side_by_side_get_one_thread_each(project: Path) -> None:
+    threads = "import os, sys, time; time.sleep(1); open(sys.argv[1], 'w').write(os.environ['OMP_NUM_THREADS'])"
+    (project / "threads.py").write_text(threads)
+    (project / "dvc.yaml").write_text("stages:\n" + "".join(
+        f"  {n}:\n    cmd: {sys.executable} threads.py {n}.txt\n    outs: [{n}.txt]\n" for n in ("x", "y")))
+    run_stages(plan(project / "dvc.yaml", ["x", "y"]), 2, project / "logs")
+    assert (project / "x.txt").read_text() == (project / "y.txt").read_text() == "1"

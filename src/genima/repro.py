@@ -12,7 +12,9 @@ Why not ``dvc exp run``: besides running one stage at a time, it first checks ou
 records and deletes those it has no record of, so a stage interrupted under it starts over (docs/decisions.md).
 
 A stage with worker processes (collect, render, eval) gets ``workers=1`` while another stage runs beside it, and
-all ``jobs`` when it is the only one that can run. Results do not depend on the worker count: episodes are seeded
+all ``jobs`` when it is the only one that can run; every other stage counts as one core, and each stage's torch
+and BLAS start with as many threads as its cores (``OMP_NUM_THREADS``), so two trainings side by side do not
+each spread over every core. Results do not depend on the worker count: episodes are seeded
 one by one. Each stage's output goes to ``<logs>/<stage>.log``; progress lines go to the terminal or log.
 An interrupted run resumes when run again, inside the stage it stopped in: every genima command resumes its own
 outputs (finished stages are recorded only at the end, so their commands run again and find their work done).
@@ -146,7 +148,7 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
                 cmd = _with_workers(stage.cmd, cores)
                 with open(logs / f"{_file_name(stage.name)}.log", "ab") as out:
                     proc = subprocess.Popen(cmd, shell=True, cwd=stage.wdir, stdout=out, stderr=subprocess.STDOUT,
-                                            start_new_session=True, env=env)
+                                            start_new_session=True, env={**env, **_threads(cores)})
                 running[stage.name] = (proc, cores, time.monotonic())
                 waiting.remove(stage)
                 free -= cores
@@ -170,6 +172,12 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
             signal.signal(s, handler)
     if failed:
         raise ReproError("; ".join(failed) + "; rerun to resume")
+
+
+def _threads(cores: int) -> dict[str, str]:
+    """A stage's thread budget: torch and BLAS in its processes start with as many threads as its cores, so two
+    stages side by side do not each take every core (a training's ``trainer.cpu_threads`` still wins)."""
+    return {var: str(cores) for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
 
 
 def _kill(proc: subprocess.Popen, signum: int) -> None:
