@@ -133,6 +133,19 @@ def test_genima_agent_draws_then_controls(pixel_diffusion, sphere_controller, en
     assert info["diffusion_backend"] == "pixel" and info["diffusion_target"] == "spheres"
 
 
+def test_diffusion_compile_reaches_the_agents_denoiser(pixel_diffusion):
+    import torch
+
+    sets = checkpoint_sets(pixel_diffusion, None, 1)[0]
+    eager = build_agent(EvalConfig(agent="geometric"), sets).diffusion.backend.unet
+    compiled = build_agent(EvalConfig(agent="geometric", diffusion_compile=True), sets).diffusion.backend.unet
+    assert not isinstance(eager, torch._dynamo.eval_frame.OptimizedModule)
+    assert isinstance(compiled, torch._dynamo.eval_frame.OptimizedModule)
+    weight = compiled.conv_in.weight
+    assert weight.is_contiguous(memory_format=torch.channels_last) and not eager.conv_in.weight.is_contiguous(
+        memory_format=torch.channels_last)  # the fastest compiled variant of `genima bench pixel`
+
+
 @pytest.mark.slow
 def test_geometric_agent_commands_the_configuration_fitted_to_the_drawing(pixel_diffusion, env):
     from genima.agents.geometric import GeometricAgent

@@ -30,4 +30,5 @@ def test_a_run_reports_wall_clock_and_steady_rates_per_worker_count(tmp_path: Pa
     assert [(r["agent"], r["workers"], r["episodes"]) for r in results] == [("expert", 0, 1), ("expert", 1, 1)]
     for r in results:
         assert r["wall_s"] >= r["busy_s"] > 0 and r["success_rate"] == 1.0
+        assert r["time_s"]["obs_render"] > 0 and r["time_s"]["sim"] > 0 and r["steps"] > 0  # the time split
     assert results[0]["speedup"] == 1.0

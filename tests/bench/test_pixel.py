@@ -33,6 +33,17 @@ def test_bench_pixel_times_each_variant_against_eager_and_checks_its_drawing(tmp
     r = variants["channels_last"]
     assert 0 < r["best_s"] <= r["median_s"] and r["speedup_vs_eager"] > 0
     assert r["max_diff_levels"] < 1.0  # the same drawing up to float rounding
+    assert r["startup_s"] > 0 and variants["eager"]["break_even_queries"] is None
+
+
+def test_break_even_counts_the_queries_that_pay_back_a_variants_start_up() -> None:
+    from genima.bench.pixel import break_even
+
+    eager = {"median_s": 0.030, "startup_s": 1.0}
+    assert break_even({"median_s": 0.020, "startup_s": 31.0}, eager) == pytest.approx(3000)  # 30 s / 10 ms
+    assert break_even({"median_s": 0.035, "startup_s": 31.0}, eager) is None  # slower: never
+    assert break_even({"median_s": 0.020, "startup_s": 0.5}, eager) == 0.0  # nothing to pay back
+    assert break_even(eager, eager) is None
 
 
 def test_bench_pixel_refuses_a_profile_of_another_backend(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -141,7 +141,8 @@ def agent_factory(cfg: Any, checkpoints: Any, trust_checkpoint: bool = False) ->
         controller = load_controller(checkpoints.controller, name, spec.controller_inputs, spec.controller_backend,
                                      device, trust_checkpoint)
     if spec.diffusion_target:
-        diffusion = load_diffusion(checkpoints.diffusion, name, spec.diffusion_target, device, trust_checkpoint)
+        diffusion = load_diffusion(checkpoints.diffusion, name, spec.diffusion_target, device, trust_checkpoint,
+                                   compile=getattr(cfg, "diffusion_compile", False))
     if _precision(cfg.precision, device) == "bf16":
         _to_bf16(controller, diffusion)
     assert spec.build is not None

@@ -47,13 +47,15 @@ def load_controller(path: str | Path, agent: str, inputs: tuple[str, ...], backe
 
 
 def load_diffusion(path: str | Path, agent: str, target: str, device: str = "cpu",
-                   trust_checkpoint: bool = False) -> Any:
+                   trust_checkpoint: bool = False, compile: bool = False) -> Any:
     """Load a diffusion agent and refuse one that draws another kind of ``target`` than ``agent`` needs.
-    ``trust_checkpoint``: also admit pickle-based weight files (:meth:`~genima.diffusion.agent.DiffusionAgent.load`)."""
+    ``trust_checkpoint``: also admit pickle-based weight files (:meth:`~genima.diffusion.agent.DiffusionAgent.load`);
+    ``compile``: compile its denoiser (else the checkpoint's ``diffusion.compile`` decides)."""
     from genima.diffusion.agent import DiffusionAgent
 
     try:
-        diffusion = DiffusionAgent.load(path, device=device, trust_checkpoint=trust_checkpoint)
+        diffusion = DiffusionAgent.load(path, device=device, trust_checkpoint=trust_checkpoint,
+                                        compile=True if compile else None)
     except FileNotFoundError as exc:
         raise AgentError(str(exc)) from None
     except ValueError as exc:  # view order, stored config

@@ -71,10 +71,12 @@ class BenchConfig:
     # pixel (genima bench pixel): the pixel backend's tiled drawing alone, eager vs channels_last / torch.compile
     pixel_profiles: list[str] = value(["params.yaml", "pipelines/results/params.yaml"],
                                       help="profiles whose pixel model (random weights) and tiled size are timed")
-    pixel_variants: list[str] = subset(["eager", "channels_last", "compile", "compile_channels_last"], "eager",
-                                       "channels_last", "compile", "compile_channels_last",
+    pixel_variants: list[str] = subset(["eager", "channels_last", "compile", "compile_channels_last",
+                                        "compile_frozen_channels_last"], "eager", "channels_last", "compile",
+                                       "compile_channels_last", "compile_frozen_channels_last",
                                        help="variants of the drawing path timed (eager, today's, is the baseline)")
-    pixel_iters: int = value(20, ge=1, help="timed drawings per variant (after two untimed ones)")
+    pixel_iters: int = value(20, ge=1, help="timed drawings per variant (after two untimed ones, whose time, "
+                                            "compilation included, is the variant's start-up)")
     pixel_threads: int = value(1, ge=1, help="torch threads (the agents' evaluation workers use one)")
     # gpu (genima bench gpu): the prepared GPU check of the paper profile, one JSON (docs/benchmarks.md "gpu")
     gpu_parts: list[str] = subset(["train", "generate", "controller", "ddp"], "train", "generate", "controller",

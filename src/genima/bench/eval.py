@@ -53,17 +53,18 @@ def measure(cfg: BenchConfig, agent: str, workers: int) -> dict[str, Any]:
 
     info = read_json(out_dir / "eval_info.json")
     n = int(info["episodes"])
-    parts: dict[str, float] = {}
-    for t in info["tasks"].values():
-        for k, v in (t.get("time_s") or {}).items():
-            parts[k] = parts.get(k, 0.0) + float(v)
-    steps = sum(float(t.get("mean_steps", 0.0)) * int(t["episodes"]) for t in info["tasks"].values())
     # Busy time of the busiest worker (sum of its episodes' durations): throughput without start-up
     # (process spawn, imports, env and model loading), which dominates short benchmark runs.
     busy: dict[int, float] = {}
+    parts: dict[str, float] = {}
+    steps = 0.0
     for f in (out_dir / "episodes").rglob("*.json"):
         rec = read_json(f)
         busy[int(rec.get("pid", 0))] = busy.get(int(rec.get("pid", 0)), 0.0) + float(rec["time_s"].get("total", 0))
+        for k, v in rec["time_s"].items():
+            if k != "total":
+                parts[k] = parts.get(k, 0.0) + float(v)
+        steps += float(rec.get("steps", 0))
     span = max(busy.values()) if busy else wall
     return {"agent": agent, "workers": workers, "episodes": n, "wall_s": wall, "episodes_per_min": 60 * n / wall,
             "busy_s": span, "steady_episodes_per_min": 60 * n / span, "startup_s": wall - span,

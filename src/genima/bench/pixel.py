@@ -4,8 +4,12 @@ Each profile's pixel model is built with random weights (a network's timing does
 the profile's tiled size, and one observation is drawn with the profile's sampling steps through
 :meth:`genima.diffusion.backends.pixel.PixelBackend.sample`, the agent's own path. Variants of that path, each a
 ratio against today's (eager, fp32, contiguous) in the same run: ``channels_last`` memory format,
-``torch.compile`` of the UNet, and both. Beside each timing is the largest difference of its drawing from the
+``torch.compile`` of the UNet, both, and both with inductor's freezing (weights folded in as constants and
+prepacked for oneDNN, inference only). Beside each timing is the largest difference of its drawing from the
 eager one in uint8 levels: only a variant that draws the same image is a candidate for the agent's default.
+And its start-up, the first two drawings (compilation happens there), with the queries it takes to earn that
+back against eager: a variant pays its start-up in every process that loads a model, so it only wins a
+process that draws more than that many times.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from genima.targets.config import RenderConfig
 log = get_logger(__name__)
 
 #: Today's path first: the baseline of every ratio.
-VARIANTS = ("eager", "channels_last", "compile", "compile_channels_last")
+VARIANTS = ("eager", "channels_last", "compile", "compile_channels_last", "compile_frozen_channels_last")
 
 
 def profile_backend(profile: str | Path) -> tuple[Any, int, int]:
@@ -54,9 +58,9 @@ def variant(backend: Any, name: str) -> Any:
         raise ConfigError(f"bench pixel: unknown variant '{name}'; known: {list(VARIANTS)}")
     out = copy.deepcopy(backend)
     if "channels_last" in name:
-        out.unet.to(memory_format=torch.channels_last)
+        out.channels_last()
     if name.startswith("compile"):
-        out.compile()
+        out.compile(freezing="frozen" in name)
     return out
 
 
@@ -68,14 +72,16 @@ def draw(backend: Any, image: torch.Tensor, steps: int) -> torch.Tensor:
 def time_variants(backend: Any, size: int, steps: int, names: list[str], iters: int,
                   warmup: int = 2) -> dict[str, dict[str, float]]:
     """Per variant: best and median seconds of ``iters`` drawings after ``warmup`` (compilation happens there),
-    and the largest difference from the first variant's drawing in uint8 levels."""
+    the warm-up's seconds, and the largest difference from the first variant's drawing in uint8 levels."""
     image = torch.rand(1, 3, size, size, generator=torch.Generator().manual_seed(1)) * 2 - 1
     results: dict[str, dict[str, float]] = {}
     reference: torch.Tensor | None = None
     for name in names:
+        t0 = time.perf_counter()
         timed = variant(backend, name)
         for _ in range(warmup):
             out = draw(timed, image, steps)
+        startup = time.perf_counter() - t0
         seconds = []
         for _ in range(iters):
             t0 = time.perf_counter()
@@ -83,10 +89,20 @@ def time_variants(backend: Any, size: int, steps: int, names: list[str], iters: 
             seconds.append(time.perf_counter() - t0)
         reference = out if reference is None else reference
         levels = float(((out - reference).abs().max() * 127.5).item())
-        results[name] = {"best_s": min(seconds), "median_s": statistics.median(seconds), "max_diff_levels": levels}
+        results[name] = {"best_s": min(seconds), "median_s": statistics.median(seconds), "max_diff_levels": levels,
+                         "startup_s": startup}
         log.info(f"bench pixel: {name}: best {min(seconds) * 1e3:.1f} ms, median "
                  f"{statistics.median(seconds) * 1e3:.1f} ms, drawing differs by {levels:.2f} levels at most")
     return results
+
+
+def break_even(r: dict[str, float], eager: dict[str, float]) -> float | None:
+    """Drawings after which a variant's extra start-up is paid back by its faster median; None: never (it is
+    not faster) or nothing to pay back (the baseline)."""
+    saved = eager["median_s"] - r["median_s"]
+    if r is eager or saved <= 0:
+        return None
+    return max(0.0, r["startup_s"] - eager["startup_s"]) / saved
 
 
 def run(cfg: BenchConfig) -> int:
@@ -98,14 +114,17 @@ def run(cfg: BenchConfig) -> int:
         backend, size, steps = profile_backend(profile)
         log.info(f"bench pixel: {profile}: {size}-px tiles, {steps} step(s), {cfg.pixel_threads} thread(s)")
         results = time_variants(backend, size, steps, names, cfg.pixel_iters)
-        base = results["eager"]["median_s"]
+        eager = results["eager"]
         for name, r in results.items():
-            r["speedup_vs_eager"] = base / r["median_s"]
+            r["speedup_vs_eager"] = eager["median_s"] / r["median_s"]
+            r["break_even_queries"] = break_even(r, eager)
             rows.append((str(profile), name, f"{r['best_s'] * 1e3:.1f}", f"{r['median_s'] * 1e3:.1f}",
-                         f"{r['speedup_vs_eager']:.2f}", f"{r['max_diff_levels']:.2f}"))
+                         f"{r['speedup_vs_eager']:.2f}", f"{r['max_diff_levels']:.2f}", f"{r['startup_s']:.1f}",
+                         "-" if r["break_even_queries"] is None else f"{r['break_even_queries']:.0f}"))
         report[str(profile)] = {"tiled_size": size, "steps": steps, "variants": results}
     print_table(f"pixel backend, one tiled drawing, {cfg.pixel_threads} thread(s), {cfg.pixel_iters} timed each",
-                rows, ("profile", "variant", "best ms", "median ms", "x eager (median)", "max diff (levels)"))
+                rows, ("profile", "variant", "best ms", "median ms", "x eager (median)", "max diff (levels)",
+                       "start-up s", "break-even queries"))
     path = save_results(cfg.out_dir, "pixel", {"threads": cfg.pixel_threads, "iters": cfg.pixel_iters,
                                                "profiles": report})
     log.info(f"bench pixel: -> {path}")

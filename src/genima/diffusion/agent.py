@@ -20,12 +20,19 @@ from genima.config import from_dict
 from genima.constants import VIEW_ORDER
 from genima.diffusion.backends import DiffusionBackend, load_backend
 from genima.diffusion.config import DiffusionConfig, backend_default
-from genima.diffusion.module import AGENT_FILE, to_uint8
 from genima.errors import GenimaError
 from genima.fileio import read_json
 from genima.targets.prompt import make_prompt
 from genima.targets.tiling import check_order, resize_views, tile, untile
 from genima.training.checkpoint_files import newest_folder
+
+#: the agent's metadata in a checkpoint folder (view size, tiling, prompts, config), beside the model's files
+AGENT_FILE = "genima_diffusion.json"
+
+
+def to_uint8(images: torch.Tensor) -> np.ndarray:
+    """(B, 3, H, W) in [-1, 1] -> (B, H, W, 3) uint8."""
+    return ((images.detach().float().clamp(-1, 1) + 1) * 127.5).round().byte().permute(0, 2, 3, 1).cpu().numpy()
 
 
 class AgentInputError(GenimaError, ValueError):
@@ -77,7 +84,8 @@ class DiffusionAgent:
         if vae:
             backend.set_tiny_vae(vae, folder.parent)
         agent = cls(backend, meta, cfg, device)
-        if cfg.compile if compile is None else compile:
+        if cfg.compile if compile is None else compile:  # the fastest compiled variant of `genima bench pixel`
+            backend.channels_last()
             backend.compile()
         return agent
 

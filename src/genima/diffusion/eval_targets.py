@@ -25,10 +25,10 @@ from PIL import Image
 from genima.config import save_resolved_config, to_dict
 from genima.data.schema import EpisodeKey, SchemaError
 from genima.data.store import EpisodeStore
-from genima.diffusion.agent import DiffusionAgent, find_checkpoint
+from genima.diffusion.agent import DiffusionAgent, find_checkpoint, to_uint8
 from genima.diffusion.config import EvalTargetsConfig
 from genima.diffusion.data import DiffusionPairs, flatten_views, open_pairs, spread_frames
-from genima.diffusion.module import as_views, to_uint8
+from genima.diffusion.module import as_views
 from genima.fileio import write_bytes, write_json
 from genima.log import get_logger, progress
 from genima.targets.accuracy import TargetAccuracy

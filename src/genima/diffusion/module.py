@@ -25,6 +25,7 @@ from diffusers.training_utils import EMAModel
 from PIL import Image
 
 from genima.config import to_dict
+from genima.diffusion.agent import AGENT_FILE, to_uint8
 from genima.diffusion.backends.base import DiffusionBackend
 from genima.diffusion.config import TrainDiffusionConfig
 from genima.diffusion.data import flatten_views
@@ -34,13 +35,6 @@ from genima.targets.accuracy import TargetAccuracy, scalar_metrics
 from genima.targets.detect import palette
 from genima.targets.tiling import tile, untile
 from genima.training import guard_loss, lr_schedule
-
-AGENT_FILE = "genima_diffusion.json"
-
-
-def to_uint8(images: torch.Tensor) -> np.ndarray:
-    """(B, 3, H, W) in [-1, 1] -> (B, H, W, 3) uint8."""
-    return ((images.detach().float().clamp(-1, 1) + 1) * 127.5).round().byte().permute(0, 2, 3, 1).cpu().numpy()
 
 
 def as_views(images: np.ndarray, frames: int) -> np.ndarray:

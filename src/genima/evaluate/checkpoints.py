@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from genima.agents.base import AgentError
-from genima.training.checkpointing import last_checkpoint, list_checkpoints
+from genima.training.checkpoint_files import last_checkpoint, list_checkpoints
 
 
 class MissingCheckpoint(AgentError, FileNotFoundError):

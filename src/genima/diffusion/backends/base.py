@@ -75,11 +75,22 @@ class DiffusionBackend(nn.Module, ABC):
         """Decode with a TAESD-architecture tiny VAE (latent backends only)."""
         raise GenimaError(f"backend '{self.name}' has no VAE; diffusion.tiny_vae must be ''")
 
-    def compile(self) -> None:  # type: ignore[override]
-        """``torch.compile`` the denoiser(s) used at inference."""
+    def channels_last(self) -> None:
+        """Put the denoiser(s) used at inference in ``channels_last`` memory format."""
+        for module in self.trainable_modules():
+            module.to(memory_format=torch.channels_last)
+
+    def compile(self, freezing: bool = False) -> None:  # type: ignore[override]
+        """``torch.compile`` the denoiser(s) used at inference; ``freezing``: inductor's inference-only
+        freezing (weights folded in as constants and prepacked for oneDNN; docs/benchmarks.md "pixel")."""
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         return [p for m in self.trainable_modules() for p in m.parameters() if p.requires_grad]
+
+
+def compiled(module: nn.Module, freezing: bool = False) -> nn.Module:
+    """``torch.compile(module)``, with inductor's weight freezing for inference when ``freezing``."""
+    return torch.compile(module, options={"freezing": True} if freezing else None)  # type: ignore[return-value]
 
 
 def freeze(*modules: nn.Module) -> None:

@@ -19,7 +19,14 @@ import torch.nn.functional as F
 from diffusers import AutoencoderTiny, DDPMScheduler, EulerAncestralDiscreteScheduler
 from torch import nn
 
-from genima.diffusion.backends.base import Batch, DiffusionBackend, ModelLoadError, freeze, load_component
+from genima.diffusion.backends.base import (
+    Batch,
+    DiffusionBackend,
+    ModelLoadError,
+    compiled,
+    freeze,
+    load_component,
+)
 from genima.diffusion.config import DEFAULT_MODEL_IDS, DEFAULT_TINY_VAE_IDS, DiffusionConfig
 from genima.fileio import read_json, write_json
 
@@ -169,10 +176,15 @@ class LatentBackend(DiffusionBackend):
         self.decoder = load_component(AutoencoderTiny, model_id).to(self.unet.device)
         freeze(self.decoder)
 
-    def compile(self) -> None:  # type: ignore[override]
-        self.pipe.unet = torch.compile(self.pipe.unet)
+    def channels_last(self) -> None:
+        for module in (self.pipe.unet, getattr(self.pipe, "controlnet", None)):
+            if module is not None:
+                module.to(memory_format=torch.channels_last)
+
+    def compile(self, freezing: bool = False) -> None:  # type: ignore[override]
+        self.pipe.unet = compiled(self.pipe.unet, freezing)
         if getattr(self.pipe, "controlnet", None) is not None:
-            self.pipe.controlnet = torch.compile(self.pipe.controlnet)
+            self.pipe.controlnet = compiled(self.pipe.controlnet, freezing)
 
 
 def check_size(pipe: Any, image_size: int, backend: str) -> None:

@@ -23,7 +23,7 @@ from diffusers import DDPMScheduler, DiffusionPipeline, EulerAncestralDiscreteSc
 from diffusers.utils.torch_utils import randn_tensor
 from torch import nn
 
-from genima.diffusion.backends.base import Batch, DiffusionBackend, ModelLoadError, load_component
+from genima.diffusion.backends.base import Batch, DiffusionBackend, ModelLoadError, compiled, load_component
 from genima.diffusion.config import DiffusionConfig
 from genima.fileio import read_json, write_json
 
@@ -161,7 +161,7 @@ class PixelBackend(DiffusionBackend):
                generator: torch.Generator | None = None) -> torch.Tensor:
         return self.pipeline(cond, self.class_labels(prompts), num_inference_steps=steps, generator=generator)
 
-    def compile(self) -> None:  # type: ignore[override]
-        self.unet = torch.compile(self.unet)  # type: ignore[assignment]
+    def compile(self, freezing: bool = False) -> None:  # type: ignore[override]
+        self.unet = compiled(self.unet, freezing)  # type: ignore[assignment]
         self.pipeline.unet = self.unet
 
