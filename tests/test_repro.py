@@ -130,3 +130,33 @@ def test_stages_side_by_side_get_one_thread_each(project: Path) -> None:
         f"  {n}:\n    cmd: {sys.executable} threads.py {n}.txt\n    outs: [{n}.txt]\n" for n in ("x", "y")))
     run_stages(plan(project / "dvc.yaml", ["x", "y"]), 2, project / "logs")
     assert (project / "x.txt").read_text() == (project / "y.txt").read_text() == "1"
+
+
+# A worker command that resumes like genima's: its progress survives a restart; it logs each start's workers.
+WORKER = """
+import pathlib, sys, time
+out, seconds, workers = pathlib.Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
+runs, progress = out.with_suffix(".runs"), out.with_suffix(".progress")
+runs.write_text((runs.read_text() if runs.exists() else "") + workers + "\\n")
+done = float(progress.read_text()) if progress.exists() else 0.0
+while done < seconds:
+    time.sleep(0.1)
+    done += 0.1
+    progress.write_text(str(done))
+out.write_text("ok")
+"""
+
+
+def test_a_worker_stage_left_alone_is_restarted_on_every_core(project: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import re
+
+    import genima.repro
+
+    (project / "worker.py").write_text(WORKER)
+    monkeypatch.setattr(genima.repro, "_WORKER_COMMANDS", re.compile(rf"^{re.escape(sys.executable)} worker\.py"))
+    (project / "dvc.yaml").write_text(f"stages:\n  long:\n    cmd: {sys.executable} worker.py long.txt 4\n"
+                                      f"    outs: [long.txt]\n  short:\n    cmd: {sys.executable} step.py s.json 0.5\n"
+                                      "    outs: [s.json]\n")
+    run_stages(plan(project / "dvc.yaml", ["long", "short"]), 2, project / "logs")
+    assert (project / "long.runs").read_text().split() == ["workers=1", "workers=2"]  # beside short, then alone
+    assert (project / "long.txt").read_text() == "ok"

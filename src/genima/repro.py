@@ -12,7 +12,8 @@ Why not ``dvc exp run``: besides running one stage at a time, it first checks ou
 records and deletes those it has no record of, so a stage interrupted under it starts over (docs/decisions.md).
 
 A stage with worker processes (collect, render, eval) gets ``workers=1`` while another stage runs beside it, and
-all ``jobs`` when it is the only one that can run; every other stage counts as one core, and each stage's torch
+all ``jobs`` when it is the only one that can run (one left alone on fewer cores, with nothing else ready, is
+restarted on all of them: it resumes); every other stage counts as one core, and each stage's torch
 and BLAS start with as many threads as its cores (``OMP_NUM_THREADS``), so two trainings side by side do not
 each spread over every core. Results do not depend on the worker count: episodes are seeded
 one by one. Each stage's output goes to ``<logs>/<stage>.log``; progress lines go to the terminal or log.
@@ -124,14 +125,23 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
     env = {**os.environ, "PATH": path, **({"DVC_EXP_NAME": experiment} if experiment else {})}
     logs.mkdir(parents=True, exist_ok=True)
     waiting = list(stages)
-    running: dict[str, tuple[subprocess.Popen, int, float]] = {}
+    running: dict[str, tuple[subprocess.Popen, int, float, Stage]] = {}
     done: set[str] = set()
     started = time.monotonic()
 
+    def launch(stage: Stage, cores: int, since: float | None = None) -> None:
+        cmd = _with_workers(stage.cmd, cores)
+        with open(logs / f"{_file_name(stage.name)}.log", "ab") as out:
+            proc = subprocess.Popen(cmd, shell=True, cwd=stage.wdir, stdout=out, stderr=subprocess.STDOUT,
+                                    start_new_session=True, env={**env, **_threads(cores)})
+        running[stage.name] = (proc, cores, time.monotonic() if since is None else since, stage)
+        log.info(f"[{_clock(started)}] {'started' if since is None else 'restarted'} {stage.name} ({cores} "
+                 f"core{'s' * (cores > 1)}): {cmd}")
+
     def stop(signum: int, _frame: Any) -> None:
-        for proc, _, _ in running.values():
+        for proc, *_ in running.values():
             _kill(proc, signal.SIGTERM)
-        for proc, _, _ in running.values():
+        for proc, *_ in running.values():
             proc.wait()
         raise SystemExit(128 + signum)
 
@@ -140,21 +150,16 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
     try:
         while waiting or running:
             ready = [s for s in waiting if s.needs <= done] if not failed else []
-            free = jobs - sum(cores for _, cores, _ in running.values())
+            free = jobs - sum(cores for _, cores, _, _ in running.values())
             while ready and free > 0:
                 stage = ready.pop(0)
                 alone = not running and not ready
                 cores = jobs if alone and _takes_workers(stage) else 1
-                cmd = _with_workers(stage.cmd, cores)
-                with open(logs / f"{_file_name(stage.name)}.log", "ab") as out:
-                    proc = subprocess.Popen(cmd, shell=True, cwd=stage.wdir, stdout=out, stderr=subprocess.STDOUT,
-                                            start_new_session=True, env={**env, **_threads(cores)})
-                running[stage.name] = (proc, cores, time.monotonic())
+                launch(stage, cores)
                 waiting.remove(stage)
                 free -= cores
-                log.info(f"[{_clock(started)}] started {stage.name} ({cores} core{'s' * (cores > 1)}): {cmd}")
             time.sleep(1.0)
-            for name, (proc, _, t0) in list(running.items()):
+            for name, (proc, _, t0, _) in list(running.items()):
                 if proc.poll() is None:
                     continue
                 del running[name]
@@ -167,11 +172,29 @@ def run_stages(stages: list[Stage], jobs: int, logs: Path, experiment: str = "")
                 done.add(name)
                 log.info(f"[{_clock(started)}] finished {name} in {time.monotonic() - t0:.0f} s "
                          f"({len(done)}/{len(stages)})")
+            spread = _to_spread(running, waiting, done, jobs) if not failed else None
+            if spread is not None:  # nothing else can start before it ends: it gets every core, and resumes
+                proc, _, t0, stage = running.pop(spread)
+                _kill(proc, signal.SIGTERM)
+                proc.wait()
+                launch(stage, jobs, since=t0)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
     if failed:
         raise ReproError("; ".join(failed) + "; rerun to resume")
+
+
+def _to_spread(running: dict[str, tuple[subprocess.Popen, int, float, Stage]], waiting: list[Stage],
+               done: set[str], jobs: int) -> str | None:
+    """The running stage to restart on every core: the only one running, a stage with workers started beside
+    another on fewer cores, while no waiting stage is ready (none can become ready before it finishes). Its
+    command resumes where it was stopped (every worker command skips finished episodes), so a core that would
+    idle until it ends costs only the episodes in flight."""
+    if len(running) != 1 or any(s.needs <= done for s in waiting):
+        return None
+    name, (proc, cores, _, stage) = next(iter(running.items()))
+    return name if cores < jobs and _takes_workers(stage) and proc.poll() is None else None
 
 
 def _threads(cores: int) -> dict[str, str]:
