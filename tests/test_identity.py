@@ -38,3 +38,48 @@ def test_each_policy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("GENIMA_ON_STALE", "sometimes")
     with pytest.raises(StaleOutputs, match="GENIMA_ON_STALE='sometimes'"):
         check_same_run(tmp_path, {"K": 1}, {"K": 2}, "things")
+
+
+def test_source_digest_follows_every_file_of_a_package_but_not_its_caches(tmp_path: Path,
+                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    from genima.identity import source_digest
+
+    pkg = tmp_path / "digest_pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "model.xml").write_text("<mujoco/>")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = source_digest("digest_pkg")
+    source_digest.cache_clear()
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "x.pyc").write_bytes(b"compiled")
+    assert source_digest("digest_pkg") == first
+    source_digest.cache_clear()
+    (pkg / "sub" / "model.xml").write_text("<mujoco model='changed'/>")
+    assert source_digest("digest_pkg") != first
+    source_digest.cache_clear()
+    with pytest.raises(ValueError, match="not a package"):
+        source_digest("digest_pkg.nothing_here")
+
+
+@pytest.mark.parametrize("pipeline", ["dvc.yaml", "pipelines/results/dvc.yaml"])
+def test_every_resuming_stage_checks_the_code_its_dvc_stage_depends_on(pipeline: str) -> None:
+    """A persistent output outlives a change of its stage's code deps under DVC; the command must see the change
+    (it may check more code than DVC does: a stage DVC does not rerun is not affected)."""
+    from dvc.repo import Repo
+
+    from genima.identity import STAGE_CODE
+
+    root = Path(__file__).resolve().parents[1]
+    checked = 0
+    for stage in Repo(str(root)).index.stages:
+        if Path(stage.path) != root / pipeline or not any(out.persist for out in stage.outs):
+            continue
+        words = stage.cmd.split()
+        assert words[0] == "genima", stage.addressing
+        command = " ".join(w for w in words[1:3] if not w.startswith("-") and "=" not in w)
+        assert command in STAGE_CODE, f"{stage.addressing}: `genima {command}` resumes without a code digest"
+        code = {"genima." + Path(d.def_path).name for d in stage.deps if str(d.def_path).startswith("src/genima/")}
+        assert code and code <= set(STAGE_CODE[command]), f"{stage.addressing}: {sorted(code)}"
+        checked += 1
+    assert checked >= 4

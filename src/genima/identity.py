@@ -11,6 +11,9 @@ training checkpoints, which are expensive to lose).
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib.util
 import os
 import shutil
 from collections.abc import Iterable, Mapping
@@ -28,6 +31,38 @@ class StaleOutputs(GenimaError):
     """An output folder that holds another run's outputs; the message names what differs."""
 
     exit_code = 2
+
+
+#: The source packages whose code the outputs of each resuming command depend on: at least the code deps of its
+#: stages in dvc.yaml (tested). Their digest is part of the outputs' identity, so outputs a persistent
+#: DVC stage keeps across a change of its code are redone, not resumed (docs/decisions.md, "Results pipeline").
+STAGE_CODE: dict[str, tuple[str, ...]] = {
+    "collect": ("genima.sim",),
+    "render": ("genima.targets",),
+    "train diffusion": ("genima.diffusion", "genima.training"),
+    "train controller": ("genima.control", "genima.training"),
+    "eval": ("genima.evaluate", "genima.agents", "genima.sim"),
+}
+
+
+@functools.cache
+def source_digest(*packages: str) -> str:
+    """SHA-256 (16 hex digits) of every file of ``packages`` (relative paths and bytes; caches left out)."""
+    h = hashlib.sha256()
+    for name in packages:
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            raise ValueError(f"source_digest: {name!r} is not a package")
+        root = Path(next(iter(spec.submodule_search_locations)))
+        for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+            h.update(f"{name}/{path.relative_to(root).as_posix()}\0".encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def code_identity(command: str) -> str:
+    """The digest of the code ``command`` (a key of :data:`STAGE_CODE`) makes its outputs with."""
+    return source_digest(*STAGE_CODE[command])
 
 
 def flatten(d: Any, prefix: str = "") -> dict[str, Any]:

@@ -7,6 +7,7 @@ import json
 import imageio.v2 as imageio
 import pytest
 
+import genima.evaluate.rollout
 from genima.evaluate.checkpoints import MissingCheckpoint
 from genima.evaluate.config import EvalConfig
 from genima.evaluate.rollout import _identity
@@ -58,6 +59,11 @@ def test_expert_episode_video_eval_info_and_resume(tmp_path, monkeypatch):
     with pytest.raises(StaleOutputs, match="temporal_ensemble"):
         evaluate(_cfg(ensembled, videos=0))
     assert "temporal_ensemble" not in _identity(_cfg(out), [])
+    # Results of other evaluation code never mix with these either.
+    with monkeypatch.context() as patched:
+        patched.setattr(genima.evaluate.rollout, "code_identity", lambda command: "another-version")
+        with pytest.raises(StaleOutputs, match=r"code was '[0-9a-f]{16}', now 'another-version'"):
+            evaluate(_cfg(out, episodes=2, videos=0))
     # ... unless a pipeline asks for stale results to be replaced (`--on-stale replace`).
     monkeypatch.setenv("GENIMA_ON_STALE", "replace")
     assert evaluate(_cfg(out, execution_horizon=5, videos=0)) == 0

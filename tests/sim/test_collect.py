@@ -115,6 +115,30 @@ def test_a_resume_with_another_seed_is_refused_and_the_store_keeps_its_own(colle
     assert EpisodeStore(out).info.extra["collect"]["seed"] == 7
 
 
+def test_a_resume_with_other_simulator_code_is_refused_and_a_store_without_a_digest_resumes(collected, tmp_path,
+                                                                                            monkeypatch):
+    import shutil
+
+    import genima.sim.collect
+    from genima.data.store import DATASET_FILE
+    from genima.fileio import write_json
+    from genima.identity import StaleOutputs
+
+    out = tmp_path / "demos"
+    shutil.copytree(collected, out)
+    recorded = EpisodeStore(out).info.extra["collect"]["code"]
+    monkeypatch.setattr(genima.sim.collect, "code_identity", lambda command: "another-version")
+    with pytest.raises(StaleOutputs, match=f"code was '{recorded}', now 'another-version'"):
+        run(_cfg(out))
+    info = read_json(out / DATASET_FILE)
+    del info["extra"]["collect"]["code"]  # a store made before code digests were recorded
+    write_json(out / DATASET_FILE, info)
+    episodes = {f: f.stat().st_mtime_ns for f in (out / "episodes").rglob("*") if f.is_file()}
+    assert episodes and run(_cfg(out)) == 0  # taken as made by this code: nothing collected again
+    assert {f: f.stat().st_mtime_ns for f in (out / "episodes").rglob("*") if f.is_file()} == episodes
+    assert EpisodeStore(out).info.extra["collect"]["code"] == "another-version"
+
+
 def test_a_lost_episode_file_is_collected_again(collected, tmp_path):
     import shutil
 

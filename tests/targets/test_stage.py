@@ -108,6 +108,17 @@ def test_resume_skips_finished_episodes(tmp_path):
         run(render_cfg(demos.root, tmp_path / "out", variants="[diffusion]", K=K + 1))
 
 
+
+def test_renderings_of_other_rendering_code_are_not_resumed(tmp_path, monkeypatch):
+    import genima.targets.stage
+
+    demos = write_synthetic_demos(tmp_path / "demos", episodes=1, num_steps=5, image_size=32)
+    run(render_cfg(demos.root, tmp_path / "out", variants="[controller]"))
+    monkeypatch.setattr(genima.targets.stage, "code_identity", lambda command: "another-version")
+    with pytest.raises(StaleOutputs, match=r"code was '[0-9a-f]{16}', now 'another-version'"):
+        run(render_cfg(demos.root, tmp_path / "out", variants="[controller]"))
+
+
 def test_on_stale_replace_rerenders_with_the_new_settings(tmp_path, monkeypatch):
     """What `dvc exp run -S render.K=...` needs: persisted outputs of other settings are redone, not refused."""
     demos = write_synthetic_demos(tmp_path / "demos", episodes=1, num_steps=5, image_size=32)

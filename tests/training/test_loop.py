@@ -150,6 +150,30 @@ def test_changed_config_starts_fresh_instead_of_resuming(tmp_path: Path) -> None
     assert (tmp_path / "checkpoints.stale-0" / "last.ckpt").is_file()
 
 
+def test_other_training_code_starts_fresh_and_a_run_recorded_without_a_digest_resumes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import genima.training.loop
+    import genima.training.tracking
+    from genima.fileio import read_json, write_json
+    from genima.identity import code_identity
+
+    run_config = {"trainer": {"max_steps": 4}, "lr": 0.01}
+    fit(TinyRegressor(), _data(), None, _cfg(4), tmp_path, "controller", run_config)
+    info = read_json(tmp_path / "run_info.json")
+    assert info["code"] == code_identity("train controller")
+    del info["code"]  # a run recorded before code digests were: taken as this code's
+    write_json(tmp_path / "run_info.json", info)
+    result = fit(TinyRegressor(), _data(), None, _cfg(6), tmp_path, "controller", {**run_config, "trainer": {
+        "max_steps": 6}})
+    assert result.global_step == 6 and not list(tmp_path.glob("checkpoints.stale-*"))
+    for module in (genima.training.loop, genima.training.tracking):  # the controller's code changes
+        monkeypatch.setattr(module, "stage_code", lambda stage: "another-version")
+    result = fit(TinyRegressor(), _data(), None, _cfg(3), tmp_path, "controller", {**run_config, "trainer": {
+        "max_steps": 3}})
+    assert result.global_step == 3 and (tmp_path / "checkpoints.stale-0" / "last.ckpt").is_file()
+    assert read_json(tmp_path / "run_info.json")["code"] == "another-version"
+
+
 def test_resume_ignores_settings_that_do_not_change_what_is_learned() -> None:
     from genima.identity import changes
     from genima.training.loop import RESUMABLE_CHANGES

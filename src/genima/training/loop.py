@@ -18,7 +18,7 @@ import lightning as L
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from genima.fileio import write_text
+from genima.fileio import read_json, write_text
 from genima.identity import check_same_run
 from genima.log import get_logger, progress_interval, progress_mode
 from genima.training.callbacks import CPUTimeCallback, MetricsJSONCallback, ProgressLines, RNGStateCallback
@@ -26,7 +26,7 @@ from genima.training.checkpoint_files import remove_leftovers, require_safe
 from genima.training.checkpointing import ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
 from genima.training.config import TrainerConfig
 from genima.training.sampling import StepSampler
-from genima.training.tracking import build_loggers, finish_runs, merge_csv_logs
+from genima.training.tracking import RUN_INFO, build_loggers, finish_runs, merge_csv_logs, stage_code
 
 log = get_logger(__name__)
 
@@ -132,8 +132,14 @@ def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str,
     if last is None:
         return None
     saved_path = out_dir / "config.yaml"
-    saved = OmegaConf.to_container(OmegaConf.load(saved_path)) if saved_path.is_file() else {}
-    same = check_same_run(checkpoint_dir(out_dir), saved, run_config, f"{stage} checkpoints",  # type: ignore[arg-type]
+    saved: dict[str, Any] = OmegaConf.to_container(OmegaConf.load(saved_path)) if saved_path.is_file() else {}  # type: ignore[assignment]
+    code = stage_code(stage)
+    if code is not None:  # the code's digest beside the config (run_info.json); a run recorded without: this code
+        info_path = out_dir / RUN_INFO
+        recorded = read_json(info_path).get("code") if info_path.is_file() else None
+        saved, run_config = {**saved, **({"code": recorded} if recorded else {})}, {**run_config, "code": code}
+        defaults = {**(defaults or {}), "code": code}
+    same = check_same_run(checkpoint_dir(out_dir), saved, run_config, f"{stage} checkpoints",
                           free=RESUMABLE_CHANGES, defaults=defaults, policy="keep")
     return last if same else None
 

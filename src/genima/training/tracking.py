@@ -17,8 +17,12 @@ from pathlib import Path
 from typing import Any
 
 from genima.fileio import write_json, write_text
+from genima.identity import STAGE_CODE, code_identity
 from genima.log import get_logger
 from genima.training.config import TrackingConfig
+
+#: beside a training's outputs: its stage, run name, git revision and code digest
+RUN_INFO = "run_info.json"
 
 log = get_logger("genima.train")
 
@@ -49,11 +53,19 @@ def run_name(cfg: TrackingConfig, stage: str, now: datetime | None = None) -> st
     return "-".join(part for part in (os.environ.get("DVC_EXP_NAME", ""), stage, stamp) if part)
 
 
+def stage_code(stage: str) -> str | None:
+    """The code digest of training ``stage`` (``diffusion``, ``controller``; :data:`genima.identity.STAGE_CODE`),
+    recorded in :data:`RUN_INFO`; None for another stage name (a test's)."""
+    command = f"train {stage}"
+    return code_identity(command) if command in STAGE_CODE else None
+
+
 def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_config: dict[str, Any]) -> list[Any]:
     """Lightning loggers for one training stage, and ``run_info.json`` beside the outputs."""
     out_dir = Path(out_dir)
-    info = {"stage": stage, "run_name": run_name(cfg, stage), **revision_info()}
-    write_json(out_dir / "run_info.json", info)
+    code = stage_code(stage)
+    info = {"stage": stage, "run_name": run_name(cfg, stage), **revision_info(), **({"code": code} if code else {})}
+    write_json(out_dir / RUN_INFO, info)
     loggers: list[Any] = []
     if cfg.local == "csv":
         from lightning.pytorch.loggers import CSVLogger
