@@ -133,12 +133,33 @@ def test_genima_agent_draws_then_controls(pixel_diffusion, sphere_controller, en
     assert info["diffusion_backend"] == "pixel" and info["diffusion_target"] == "spheres"
 
 
+def test_refit_agent_feeds_the_controller_exact_spheres_of_the_configuration_fitted_to_the_drawing(
+        pixel_diffusion, sphere_controller, env):
+    from genima.agents.controlled import RefitTargetsAgent, sphere_views
+
+    agent = build_agent(EvalConfig(agent="genima-refit"), checkpoint_sets(pixel_diffusion, sphere_controller, 1)[0])
+    assert isinstance(agent, RefitTargetsAgent)
+    out, chunks = _episode(env, agent)
+    assert out.queries == 2 and chunks[0].shape == (4, 8)
+    assert all(out.time_s[part] > 0 for part in ("diffusion", "readout", "render", "controller"))
+    assert len(out.agent_info["fit_rms_px"]) == out.queries  # the hallucination score, one per query
+    obs = env.reset(1_000_001)
+    agent.reset(obs.goal)
+    views = agent.controller_views(obs)
+    fitted = agent.drawing.read(obs, obs.goal, agent)  # the same drawing (same seed), read again
+    # the simulator's own kinematics place the spheres where the agent's do: exact spheres, no drawing in them
+    exact = sphere_views(agent, obs, env.env.link_poses_of(fitted.joint_positions), fitted.gripper_open, agent.seed)
+    assert views.shape == exact.shape and np.array_equal(views, exact)
+    assert agent.describe()["K"] == agent.drawing.K and agent.describe()["controller_inputs"] == "genima"
+
+
 def test_diffusion_compile_reaches_the_agents_denoiser(pixel_diffusion):
     import torch
 
     sets = checkpoint_sets(pixel_diffusion, None, 1)[0]
-    eager = build_agent(EvalConfig(agent="geometric"), sets).diffusion.backend.unet
-    compiled = build_agent(EvalConfig(agent="geometric", diffusion_compile=True), sets).diffusion.backend.unet
+    eager = build_agent(EvalConfig(agent="geometric"), sets).drawing.diffusion.backend.unet
+    compiled = build_agent(EvalConfig(agent="geometric", diffusion_compile=True),
+                           sets).drawing.diffusion.backend.unet
     assert not isinstance(eager, torch._dynamo.eval_frame.OptimizedModule)
     assert isinstance(compiled, torch._dynamo.eval_frame.OptimizedModule)
     weight = compiled.conv_in.weight

@@ -16,6 +16,8 @@ agent                  what it is                                               
 ``susie``              diffusion draws a goal image -> controller (baseline)       diffusion + controller
 ``geometric``          diffusion draws target spheres -> the arm configuration     diffusion
                        fitted to them, commanded directly (beyond the paper)
+``genima-refit``       as ``genima``, but the controller sees exact spheres of the  diffusion + controller
+                       configuration fitted to the drawing (beyond the paper)
 =====================  ==========================================================  ======================
 """
 
@@ -83,6 +85,12 @@ def _drawn(name: str) -> Callable[[Any, Any, Any], Agent]:
     return build
 
 
+def _refit(controller: Any, diffusion: Any, cfg: Any) -> Agent:
+    from genima.agents.controlled import RefitTargetsAgent
+
+    return RefitTargetsAgent(diffusion, controller, steps=cfg.diffusion_steps or None, **_ensemble(cfg))
+
+
 def _geometric(controller: Any, diffusion: Any, cfg: Any) -> Agent:
     from genima.agents.geometric import GeometricAgent
 
@@ -106,6 +114,9 @@ AGENTS: dict[str, AgentSpec] = {
                        controller_inputs=("rgb",), diffusion_target="susie", build=_drawn("susie")),
     "geometric": AgentSpec("the arm configuration fitted to the drawn spheres, no controller (beyond the paper)",
                            diffusion_target="spheres", build=_geometric),
+    "genima-refit": AgentSpec("the arm configuration fitted to the drawn spheres, drawn again as exact spheres for "
+                              "the controller (beyond the paper)", controller_inputs=("genima", "full_context"),
+                              diffusion_target="spheres", build=_refit),
 }
 
 

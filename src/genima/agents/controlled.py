@@ -192,21 +192,65 @@ class OracleAgent(ControllerAgent):
         return self._env.link_poses_of(self._demo_joints[idx]), bool(self._demo_gripper[idx])
 
     def controller_views(self, observation: Observation) -> np.ndarray:
-        from genima.camera import step_cameras
-        from genima.targets.compose import background_rng
-        from genima.targets.tiling import resize_views, tile
-
         with self.timings.measure("render"):
             poses, grip = self.target(observation.step)
-            s = self.controller.view_size
-            cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1], s)
-            rng = background_rng(self._seed, f"oracle/{observation.task}", observation.step)
-            views = self.spheres.views(cams, poses, grip, rng, resize_views(observation.views, s))
-            self.last_targets = tile(views)
-        return views
+            return sphere_views(self, observation, poses, grip, self._seed)
 
     def describe(self) -> dict[str, Any]:
         return {**super().describe(), "K": self.K}
+
+
+def sphere_views(agent: Any, observation: Observation, poses: np.ndarray, gripper_open: bool,
+                 seed: int) -> np.ndarray:
+    """Target spheres at world link ``poses`` shown as ``agent``'s controller saw them in training
+    (``agent.spheres``: over random backgrounds, or over the observation), at the controller's view size; the
+    tiled views become ``agent.last_targets``."""
+    from genima.camera import step_cameras
+    from genima.targets.compose import background_rng
+    from genima.targets.tiling import resize_views, tile
+
+    if observation.intrinsics is None or observation.extrinsics is None:
+        raise AgentError(f"agent '{agent.name}' needs the observation's cameras (intrinsics and extrinsics) to "
+                         "draw target spheres")
+    s = agent.controller.view_size
+    cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1], s)
+    rng = background_rng(seed, f"{agent.name}/{observation.task}", observation.step)
+    views = agent.spheres.views(cams, poses, gripper_open, rng, resize_views(observation.views, s))
+    agent.last_targets = tile(views)
+    return views
+
+
+class RefitTargetsAgent(ControllerAgent):
+    """Genima with its drawings cleaned up (beyond the paper): one arm configuration is fitted to the spheres the
+    diffusion agent draws (:class:`~genima.agents.geometric.DrawingReader`, the geometric agent's readout) and
+    drawn again as exact spheres, as the controller's training data showed them; the controller follows those.
+    It tells a drawing's geometry (kept) from its rendering (blur, smears, stray pixels; dropped)."""
+
+    name = "genima-refit"
+
+    def __init__(self, diffusion: Any, controller: Any, steps: int | None = None, seed: int = 0, **options: Any):
+        from genima.agents.geometric import DrawingReader
+
+        super().__init__(controller, **options)
+        self.drawing = DrawingReader(diffusion, self.name, steps, seed)
+        self.spheres = training_spheres(controller)
+        self.seed = seed
+
+    def reset(self, goal: str) -> None:
+        super().reset(goal)
+        self.drawing.reset()
+
+    def controller_views(self, observation: Observation) -> np.ndarray:
+        readout = self.drawing.read(observation, self.goal, self)
+        with self.timings.measure("render"):
+            poses = self.drawing.reader.kinematics.link_poses(readout.joint_positions)
+            return sphere_views(self, observation, poses, readout.gripper_open, self.seed)
+
+    def episode_info(self) -> dict[str, Any]:
+        return self.drawing.episode_info()
+
+    def describe(self) -> dict[str, Any]:
+        return {**super().describe(), **self.drawing.describe()}
 
 
 class DrawnTargetsAgent(ControllerAgent):

@@ -19,53 +19,48 @@ from genima.agents.base import Agent, AgentError, CheckpointMismatch, Observatio
 from genima.constants import VIEW_ORDER
 
 
-class GeometricAgent(Agent):
-    name = "geometric"
+class DrawingReader:
+    """Draws the target spheres on an observation's views and reads one arm configuration off them, recording
+    each query's fit residual (the hallucination score); shared by the agents that act on the fit."""
 
-    def __init__(self, diffusion: Any, steps: int | None = None, seed: int = 0):
+    def __init__(self, diffusion: Any, agent: str, steps: int | None = None, seed: int = 0):
         from genima.config import from_dict
         from genima.targets.config import SphereSpec
         from genima.targets.readout import TargetReader
 
-        super().__init__()
         meta = diffusion.meta
         if not meta.get("spheres") or not meta.get("K"):
-            raise CheckpointMismatch("agent 'geometric': the diffusion checkpoint does not record its sphere spec "
+            raise CheckpointMismatch(f"agent '{agent}': the diffusion checkpoint does not record its sphere spec "
                                      "and K; retrain it with this version")
-        self.diffusion, self.steps, self.seed = diffusion, steps, seed
+        self.diffusion, self.agent, self.steps, self.seed = diffusion, agent, steps, seed
         self.K = int(meta["K"])
         self.reader = TargetReader(from_dict(SphereSpec, meta["spheres"], "diffusion checkpoint (spheres)"))
         self.residuals: list[float] = []
-        self.goal = ""
 
-    def reset(self, goal: str) -> None:
-        self.goal = goal
+    def reset(self) -> None:
         self.residuals = []
 
-    def read(self, observation: Observation) -> Any:
-        """Draw the targets on the observation and read them back: a
-        :class:`~genima.targets.readout.TargetReadout` (fitted joints, gripper, detected centres, residual)."""
+    def read(self, observation: Observation, goal: str, agent: Agent) -> Any:
+        """Draw the targets on the observation (``agent.last_targets``, timed in ``agent.timings``) and read them
+        back: a :class:`~genima.targets.readout.TargetReadout` (fitted joints, gripper, detected centres,
+        residual)."""
         from genima.camera import step_cameras
         from genima.targets.tiling import resize_views, tile
 
         if observation.intrinsics is None or observation.extrinsics is None:
-            raise AgentError("agent 'geometric' needs the observation's cameras (intrinsics and extrinsics) to fit "
-                             "the drawn spheres")
+            raise AgentError(f"agent '{self.agent}' needs the observation's cameras (intrinsics and extrinsics) to "
+                             "fit the drawn spheres")
         d = self.diffusion
-        with self.timings.measure("diffusion"):
-            drawn = d.draw_views(observation.views, self.goal, observation.task or None, self.steps, self.seed)
-        self.last_targets = tile(drawn)
-        with self.timings.measure("readout"):
+        with agent.timings.measure("diffusion"):
+            drawn = d.draw_views(observation.views, goal, observation.task or None, self.steps, self.seed)
+        agent.last_targets = tile(drawn)
+        with agent.timings.measure("readout"):
             cams = step_cameras(observation.intrinsics, observation.extrinsics, observation.views.shape[1],
                                 d.view_size)
-            return self.reader.read(drawn, resize_views(observation.views, d.view_size), cams,
-                                    observation.joint_positions, bool(observation.gripper_open))
-
-    def _act(self, observation: Observation) -> np.ndarray:
-        readout = self.read(observation)
+            readout = self.reader.read(drawn, resize_views(observation.views, d.view_size), cams,
+                                       observation.joint_positions, bool(observation.gripper_open))
         self.residuals.append(readout.rms_px)
-        return interpolate_chunk(observation.joint_positions, readout.joint_positions, bool(observation.gripper_open),
-                                 readout.gripper_open, self.K)
+        return readout
 
     def episode_info(self) -> dict[str, Any]:
         found = [r for r in self.residuals if np.isfinite(r)]
@@ -74,9 +69,38 @@ class GeometricAgent(Agent):
 
     def describe(self) -> dict[str, Any]:
         d = self.diffusion
-        return {"agent": self.name, "K": self.K, "diffusion_backend": d.cfg.backend,
-                "diffusion_view_size": d.view_size, "diffusion_steps": self.steps or d.default_steps,
+        return {"K": self.K, "diffusion_backend": d.cfg.backend, "diffusion_view_size": d.view_size,
+                "diffusion_steps": self.steps or d.default_steps,
                 "fit_views": [VIEW_ORDER[i] for i in self.reader.view_index]}
+
+
+class GeometricAgent(Agent):
+    name = "geometric"
+
+    def __init__(self, diffusion: Any, steps: int | None = None, seed: int = 0):
+        super().__init__()
+        self.drawing = DrawingReader(diffusion, self.name, steps, seed)
+        self.K = self.drawing.K
+        self.goal = ""
+
+    def reset(self, goal: str) -> None:
+        self.goal = goal
+        self.drawing.reset()
+
+    def read(self, observation: Observation) -> Any:
+        """The :class:`~genima.targets.readout.TargetReadout` of the spheres drawn on ``observation``."""
+        return self.drawing.read(observation, self.goal, self)
+
+    def _act(self, observation: Observation) -> np.ndarray:
+        readout = self.read(observation)
+        return interpolate_chunk(observation.joint_positions, readout.joint_positions, bool(observation.gripper_open),
+                                 readout.gripper_open, self.K)
+
+    def episode_info(self) -> dict[str, Any]:
+        return self.drawing.episode_info()
+
+    def describe(self) -> dict[str, Any]:
+        return {"agent": self.name, **self.drawing.describe()}
 
 
 def interpolate_chunk(start: np.ndarray, target: np.ndarray, gripper_now: bool, gripper_target: bool,
