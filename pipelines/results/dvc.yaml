@@ -104,6 +104,8 @@ stages:
                diffusion: outputs/results/checkpoints/diffusion}
       geometric: {agent: geometric, controller: outputs/results/demos/train,
                   diffusion: outputs/results/checkpoints/diffusion}
+      genima-refit: {agent: genima-refit, controller: outputs/results/checkpoints/controller,
+                     diffusion: outputs/results/checkpoints/diffusion}
       act: {agent: act, controller: outputs/results/checkpoints/act_baseline,
             diffusion: outputs/results/demos/train}
       diffusion-policy: {agent: diffusion-policy, controller: outputs/results/checkpoints/dp_baseline,
