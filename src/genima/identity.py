@@ -60,8 +60,13 @@ def source_digest(*packages: str) -> str:
     return h.hexdigest()[:16]
 
 
+#: The key under which an identity holds :func:`code_identity`.
+CODE_KEY = "code"
+
+
 def code_identity(command: str) -> str:
-    """The digest of the code ``command`` (a key of :data:`STAGE_CODE`) makes its outputs with."""
+    """The digest of the code ``command`` (a key of :data:`STAGE_CODE`) makes its outputs with, stored in an
+    identity under :data:`CODE_KEY`."""
     return source_digest(*STAGE_CODE[command])
 
 
@@ -141,9 +146,12 @@ def check_same_run(path: str | Path, recorded: Mapping[str, Any] | None, current
                    policy: str | None = None) -> bool:
     """True when the outputs at ``path`` (identified by ``recorded``; None: there are none) belong to the run
     ``current`` describes, so the stage may resume into them; False when there were none or they were replaced
-    or moved aside (the stage starts afresh). Refuses under the ``error`` policy."""
+    or moved aside (the stage starts afresh). Refuses under the ``error`` policy. Outputs recorded before code
+    digests were (no :data:`CODE_KEY`) are taken as made by the current code."""
     if recorded is None:
         return False
+    if CODE_KEY in current:
+        defaults = {**(defaults or {}), CODE_KEY: current[CODE_KEY]}
     changed = changes(recorded, current, free, defaults)
     if not changed:
         return True

@@ -153,7 +153,7 @@ def agent_factory(cfg: Any, checkpoints: Any, trust_checkpoint: bool = False) ->
                                      device, trust_checkpoint)
     if spec.diffusion_target:
         diffusion = load_diffusion(checkpoints.diffusion, name, spec.diffusion_target, device, trust_checkpoint,
-                                   compile=getattr(cfg, "diffusion_compile", False))
+                                   compile=cfg.diffusion_compile)
     if _precision(cfg.precision, device) == "bf16":
         _to_bf16(controller, diffusion)
     assert spec.build is not None

@@ -30,7 +30,7 @@ from genima.evaluate.config import EvalConfig
 from genima.evaluate.metrics import aggregate, average_runs
 from genima.evaluate.seeds import check_disjoint, episode_seed
 from genima.fileio import read_json, write_json
-from genima.identity import check_same_run, code_identity
+from genima.identity import CODE_KEY, check_same_run, code_identity
 from genima.log import get_logger
 from genima.workers import run_jobs, shard_of
 
@@ -154,7 +154,7 @@ def _identity(cfg: EvalConfig, sets: list[CheckpointSet]) -> dict[str, Any]:
     identity = {"agent": cfg.agent, "seed": cfg.seed, "execution_horizon": cfg.execution_horizon,
                 "sim": to_dict(cfg.sim), "perturb": perturbations(cfg), "diffusion_steps": cfg.diffusion_steps,
                 "checkpoints": {s.name: s.identity() for s in sets}, "precision": cfg.precision,
-                "code": code_identity("eval")}
+                CODE_KEY: code_identity("eval")}
     if cfg.temporal_ensemble:
         identity["temporal_ensemble"] = {"m": cfg.ensemble_m}
     return identity
@@ -164,8 +164,7 @@ def _check_run(out_dir: Path, identity: dict[str, Any]) -> None:
     """Refuse (or, with ``--on-stale replace``, clear) an out_dir holding results of another evaluation."""
     path = out_dir / RUN_FILE
     recorded = read_json(path) if path.is_file() else None
-    if recorded is not None and not check_same_run(out_dir, recorded, identity, "results",
-                                                   defaults={"code": identity["code"]}):
+    if recorded is not None and not check_same_run(out_dir, recorded, identity, "results"):
         out_dir.mkdir(parents=True)
     write_json(path, identity)
 

@@ -26,7 +26,7 @@ from genima.constants import CONTROL_HZ, LINK_NAMES, VIEW_ORDER
 from genima.data.schema import DatasetInfo, Episode, EpisodeKey
 from genima.data.store import EpisodeStore, remove_leftovers
 from genima.fileio import read_json, write_json
-from genima.identity import check_same_run, code_identity
+from genima.identity import CODE_KEY, check_same_run, code_identity
 from genima.log import get_logger
 from genima.seeding import derive_seed
 from genima.sim.config import CollectConfig, SimConfig
@@ -150,7 +150,7 @@ def collect_identity(cfg: CollectConfig) -> dict[str, Any]:
             "pose_sampling": cfg.pose_sampling,
             # a grid's points depend on how many there are: more episodes would move the earlier ones
             **({"grid_points": cfg.episodes_per_task} if cfg.pose_sampling == "grid" else {}),
-            "max_attempts_factor": cfg.max_attempts_factor, "sim": to_dict(cfg.sim), "code": code_identity("collect")}
+            "max_attempts_factor": cfg.max_attempts_factor, "sim": to_dict(cfg.sim), CODE_KEY: code_identity("collect")}
 
 
 def finished(store: EpisodeStore, out: Path, task: str, index: int) -> bool:
@@ -215,9 +215,7 @@ def run(cfg: CollectConfig) -> int:
                        compression_level=cfg.compression_level)
     store = EpisodeStore.create(out, info)
     identity = collect_identity(cfg)
-    # a store recorded before code digests were is taken as made by this code (`defaults`)
-    if not check_same_run(out, store.info.extra.get("collect"), identity, "demonstrations",
-                          defaults={"code": identity["code"]}) and not out.exists():
+    if not check_same_run(out, store.info.extra.get("collect"), identity, "demonstrations") and not out.exists():
         store = EpisodeStore.create(out, info)  # the other run's store was replaced (--on-stale replace)
     store.update_extra(collect=identity, tasks=sorted(set(store.info.extra.get("tasks", [])) | set(cfg.tasks)))
     removed = remove_leftovers(out)

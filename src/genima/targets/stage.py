@@ -40,7 +40,7 @@ from genima.constants import LINK_NAMES, NUM_JOINTS, VIEW_ORDER
 from genima.data.schema import DatasetInfo, EpisodeKey, SchemaError
 from genima.data.store import EpisodeStore, remove_leftovers
 from genima.errors import GenimaError
-from genima.identity import check_same_run, code_identity
+from genima.identity import CODE_KEY, check_same_run, code_identity
 from genima.log import get_logger
 from genima.rig.calibration import Rig, load_calibration
 from genima.rig.recording import RECORDED_KIND
@@ -170,7 +170,7 @@ def open_outputs(cfg: RenderConfig, demos: EpisodeStore, rig: Rig | None = None)
     nominal = rig.nominal_cameras() if rig is not None else [Camera.from_dict(c) for c in demos.info.cameras]
     cameras = [c.resized(s, s).to_dict() for c in nominal]
     stores = {}
-    settings = {**_render_settings(cfg), "demos": demos_identity(demos), "code": code_identity("render")}
+    settings = {**_render_settings(cfg), "demos": demos_identity(demos), CODE_KEY: code_identity("render")}
     for variant in cfg.variants:
         root = Path(cfg.out_dir) / variant
         extra = {"variant": variant, "K": cfg.K, "view_size": s, "tiled": cfg.tiled,
@@ -179,8 +179,7 @@ def open_outputs(cfg: RenderConfig, demos: EpisodeStore, rig: Rig | None = None)
         info = DatasetInfo(kind=KINDS[variant], fps=demos.info.fps, image_size=s, cameras=cameras, extra=extra)
         if (root / "dataset.json").is_file():
             store = EpisodeStore.create(root, info)
-            if not check_same_run(root, store.info.extra.get("settings", {}), extra["settings"], "renderings",
-                                  defaults={"code": settings["code"]}):
+            if not check_same_run(root, store.info.extra.get("settings", {}), extra["settings"], "renderings"):
                 store = EpisodeStore.create(root, info)
             remove_leftovers(root)
         else:

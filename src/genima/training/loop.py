@@ -19,7 +19,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from genima.fileio import read_json, write_text
-from genima.identity import check_same_run
+from genima.identity import CODE_KEY, check_same_run
 from genima.log import get_logger, progress_interval, progress_mode
 from genima.training.callbacks import CPUTimeCallback, MetricsJSONCallback, ProgressLines, RNGStateCallback
 from genima.training.checkpoint_files import remove_leftovers, require_safe
@@ -134,11 +134,10 @@ def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str,
     saved_path = out_dir / "config.yaml"
     saved: dict[str, Any] = OmegaConf.to_container(OmegaConf.load(saved_path)) if saved_path.is_file() else {}  # type: ignore[assignment]
     code = stage_code(stage)
-    if code is not None:  # the code's digest beside the config (run_info.json); a run recorded without: this code
+    if code is not None:  # the code's digest is kept beside the config, in run_info.json
         info_path = out_dir / RUN_INFO
-        recorded = read_json(info_path).get("code") if info_path.is_file() else None
-        saved, run_config = {**saved, **({"code": recorded} if recorded else {})}, {**run_config, "code": code}
-        defaults = {**(defaults or {}), "code": code}
+        recorded = read_json(info_path).get(CODE_KEY) if info_path.is_file() else None
+        saved, run_config = {**saved, **({CODE_KEY: recorded} if recorded else {})}, {**run_config, CODE_KEY: code}
     same = check_same_run(checkpoint_dir(out_dir), saved, run_config, f"{stage} checkpoints",
                           free=RESUMABLE_CHANGES, defaults=defaults, policy="keep")
     return last if same else None

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from genima.fileio import write_json, write_text
-from genima.identity import STAGE_CODE, code_identity
+from genima.identity import CODE_KEY, STAGE_CODE, code_identity
 from genima.log import get_logger
 from genima.training.config import TrackingConfig
 
@@ -64,7 +64,7 @@ def build_loggers(cfg: TrackingConfig, out_dir: str | Path, stage: str, run_conf
     """Lightning loggers for one training stage, and ``run_info.json`` beside the outputs."""
     out_dir = Path(out_dir)
     code = stage_code(stage)
-    info = {"stage": stage, "run_name": run_name(cfg, stage), **revision_info(), **({"code": code} if code else {})}
+    info = {"stage": stage, "run_name": run_name(cfg, stage), **revision_info(), **({CODE_KEY: code} if code else {})}
     write_json(out_dir / RUN_INFO, info)
     loggers: list[Any] = []
     if cfg.local == "csv":
