@@ -71,6 +71,28 @@ stages:
       outs:
         - outputs/results/checkpoints/${key}: {persist: true}
 
+  # The controller on the pixel model's own drawings of its training data (beyond the paper): the same recipe as
+  # train@controller, on what Genima's controller reads at test time.
+  draw:
+    wdir: ../..
+    cmd: genima draw ${O}
+    deps: [outputs/results/targets, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+    params:
+      - ${P}: [draw]
+    outs:
+      - outputs/results/targets_drawn: {persist: true}
+
+  train_drawn:
+    wdir: ../..
+    cmd: >-
+      genima train controller --config ${P} --section train_controller data=outputs/results/targets_drawn
+      out_dir=outputs/results/checkpoints/controller_drawn
+    deps: [outputs/results/targets_drawn, src/genima/control, src/genima/training]
+    params:
+      - ${P}: [train_controller, render.K]
+    outs:
+      - outputs/results/checkpoints/controller_drawn: {persist: true}
+
   eval_targets:
     wdir: ../..
     cmd: genima eval targets --config ${P}
@@ -104,6 +126,8 @@ stages:
                diffusion: outputs/results/checkpoints/diffusion}
       geometric: {agent: geometric, controller: outputs/results/demos/train,
                   diffusion: outputs/results/checkpoints/diffusion}
+      genima-drawn: {agent: genima, controller: outputs/results/checkpoints/controller_drawn,
+                     diffusion: outputs/results/checkpoints/diffusion}
       genima-refit: {agent: genima-refit, controller: outputs/results/checkpoints/controller,
                      diffusion: outputs/results/checkpoints/diffusion}
       act: {agent: act, controller: outputs/results/checkpoints/act_baseline,

@@ -90,6 +90,14 @@ train_susie:
     keep_last_checkpoints: 20
     cpu_threads: 1
 
+# The controller's training samples drawn by the trained pixel model instead of rendered (`genima draw`; beyond
+# the paper): the controller of `eval@genima-drawn` learns to read the blurred spheres it reads at test time.
+draw:
+  data: outputs/results/targets
+  checkpoint: outputs/results/checkpoints/diffusion
+  out_dir: outputs/results/targets_drawn
+  workers: 2
+
 # ACT on the static views' spheres ("ACT BN"): ~18 CPU min.
 train_controller:
   data: outputs/results/targets

@@ -37,6 +37,8 @@ COMMANDS: tuple[Command, ...] = (
             "PNG grid of observation, targets and a random-background sample"),
     Command(("train", "diffusion"), "train_diffusion", "genima.diffusion.train:run",
             "train the diffusion agent (draws target spheres)"),
+    Command(("draw",), "draw", "genima.diffusion.drawings:run",
+            "the controller's training samples with a trained diffusion model's own drawings"),
     Command(("train", "controller"), "train_controller", "genima.control.train:run",
             "train the controller (ACT / Diffusion Policy)"),
     Command(("eval",), "eval", "genima.evaluate.rollout:run", "closed-loop evaluation of an agent in simulation"),

@@ -40,6 +40,7 @@ STAGE_CODE: dict[str, tuple[str, ...]] = {
     "collect": ("genima.sim",),
     "render": ("genima.targets",),
     "train diffusion": ("genima.diffusion", "genima.training"),
+    "draw": ("genima.diffusion",),
     "train controller": ("genima.control", "genima.training"),
     "eval": ("genima.evaluate", "genima.agents", "genima.sim"),
 }

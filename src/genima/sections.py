@@ -14,7 +14,7 @@ from typing import Any
 from genima.bench.config import BenchConfig
 from genima.config import ConfigError, load_section
 from genima.control.config import EvalActionsConfig, TrainControllerConfig
-from genima.diffusion.config import EvalTargetsConfig, TrainDiffusionConfig
+from genima.diffusion.config import DrawConfig, EvalTargetsConfig, TrainDiffusionConfig
 from genima.evaluate.config import AblationsConfig, EvalConfig
 from genima.lerobot.config import ExportLerobotConfig, ImportLerobotConfig
 from genima.quickstart import QuickstartConfig
@@ -52,6 +52,8 @@ class GenimaConfig:
     render_val: RenderConfig = field(default_factory=lambda: RenderConfig(
         demos="outputs/demos/val", out_dir="outputs/targets_val"))
     train_diffusion: TrainDiffusionConfig = field(default_factory=TrainDiffusionConfig)
+    #: the controller's training samples drawn by the trained diffusion model (``genima draw``)
+    draw: DrawConfig = field(default_factory=DrawConfig)
     train_controller: TrainControllerConfig = field(default_factory=TrainControllerConfig)
     #: the paper's ACT baseline: the same controller on raw RGB (``genima train controller --section
     #: train_act_baseline``), with its own training budget

@@ -169,3 +169,21 @@ class EvalTargetsConfig:
     fit: bool = value(True, help="also fit one arm configuration to each frame's drawn spheres (the geometric "
                                  "agent's readout) and score its links in mm against the demonstration's target; "
                                  "reads the demonstrations the targets were rendered from")
+
+
+@dataclass
+class DrawConfig:
+    """``genima draw``: the controller's training samples with a trained diffusion model's own drawings in place
+    of the rendered spheres (beyond the paper; docs/decisions.md, "Controller on drawn targets")."""
+
+    data: str = value("outputs/targets", help="a `genima render` out_dir holding the 'diffusion' and 'controller' "
+                                              "variants of the same demonstrations")
+    checkpoint: str = value("outputs/checkpoints/diffusion",
+                            help="the diffusion model that draws: a training out_dir (its newest checkpoint) or a "
+                                 "checkpoint folder")
+    out_dir: str = value("outputs/targets_drawn", help="written: OUT/controller, a controller_samples store "
+                                                       "(train_controller data=OUT)")
+    steps: int | None = value(None, help="sampling steps; None: the checkpoint's default")
+    seed: int = value(0, help="noise seed; each batch's is derived from it, the episode and the step")
+    batch_size: int = value(16, ge=1, help="frames drawn per batch")
+    workers: int = value(1, ge=0, help="worker processes, one thread each (0: in this process)")
