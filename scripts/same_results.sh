@@ -28,13 +28,15 @@ declare -A DIFFUSION=([oracle]=$R/demos/train [genima]=$R/checkpoints/diffusion 
                       [geometric]=$R/checkpoints/diffusion [expert]=$R/demos/train)
 for side in rev ours; do
   src=$([[ $side == rev ]] && echo "$OUT/rev-src/src" || echo src)
+  # each side reads its own profile: REV's code may not know a section added since
+  params=$([[ $side == rev ]] && echo "$OUT/rev-src/$P" || echo "$P")
   echo "same_results: $side ($([[ $side == rev ]] && echo "$REV" || echo workspace)): controller training, 10 steps"
-  PYTHONPATH="$src" "$PY" -m genima train controller --config "$P" --section train_controller \
+  PYTHONPATH="$src" "$PY" -m genima train controller --config "$params" --section train_controller \
     trainer.max_steps=10 trainer.checkpoint_every_n_steps=10 trainer.val_every_n_steps=1000 trainer.cpu_threads=1 \
     "out_dir=$OUT/$side/controller" > "$OUT/$side-controller.log" 2>&1
   for agent in "${AGENTS[@]}"; do
     echo "same_results: $side: eval $agent, one episode per task"
-    PYTHONPATH="$src" "$PY" -m genima eval --config "$P" "agent=$agent" episodes=1 checkpoints=1 videos=0 \
+    PYTHONPATH="$src" "$PY" -m genima eval --config "$params" "agent=$agent" episodes=1 checkpoints=1 videos=0 \
       workers=1 "controller_checkpoint=${CONTROLLER[$agent]}" "diffusion_checkpoint=${DIFFUSION[$agent]}" \
       "out_dir=$OUT/$side/eval-$agent" > "$OUT/$side-eval-$agent.log" 2>&1
   done
