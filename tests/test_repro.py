@@ -114,6 +114,23 @@ def test_worker_count_reaches_genima_commands_only() -> None:
     assert _with_workers("genima train controller", 1) == "genima train controller"
 
 
+def test_every_command_with_a_workers_key_gets_the_worker_count() -> None:
+    """A worker stage the regex misses keeps its profile's worker count beside another stage (oversubscribed)."""
+    import dataclasses
+    import typing
+
+    from genima.cli import COMMANDS
+    from genima.repro import _WORKER_COMMANDS
+    from genima.sections import GenimaConfig
+
+    sections = typing.get_type_hints(GenimaConfig)
+    for cmd in COMMANDS:
+        schema = sections.get(cmd.section or "")
+        has_workers = dataclasses.is_dataclass(schema) and "workers" in {f.name for f in dataclasses.fields(schema)}
+        text = "genima " + " ".join(cmd.words)
+        assert bool(_WORKER_COMMANDS.match(text)) == has_workers, text
+
+
 def test_stage_commands_find_this_environments_tools_without_activation(project: Path,
                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     (project / "dvc.yaml").write_text("stages:\n  where:\n    cmd: python -c \"import sys; print(sys.prefix)\" > "

@@ -11,8 +11,8 @@ experiment (``dvc exp show`` lists it with its params and metrics, ``dvc exp app
 Why not ``dvc exp run``: besides running one stage at a time, it first checks out the outputs ``dvc.lock``
 records and deletes those it has no record of, so a stage interrupted under it starts over (docs/decisions.md).
 
-A stage with worker processes (collect, render, eval) gets ``workers=1`` while another stage runs beside it, and
-all ``jobs`` when it is the only one that can run (one left alone on fewer cores, with nothing else ready, is
+A stage with worker processes (collect, render, draw, eval) gets ``workers=1`` while another stage runs beside it,
+and all ``jobs`` when it is the only one that can run (one left alone on fewer cores, with nothing else ready, is
 restarted on all of them: it resumes); every other stage counts as one core, and each stage's torch
 and BLAS start with as many threads as its cores (``OMP_NUM_THREADS``), so two trainings side by side do not
 each spread over every core. Results do not depend on the worker count: episodes are seeded
@@ -41,8 +41,9 @@ from genima.log import get_logger
 
 log = get_logger(__name__)
 
-#: genima commands whose ``workers`` key sets their process count (``genima eval targets|actions`` have none)
-_WORKER_COMMANDS = re.compile(r"^genima (collect|render|eval)(?! (targets|actions)\b)\b")
+#: genima commands whose ``workers`` key sets their process count (``genima eval targets|actions`` and ``genima render
+#: preview`` have none)
+_WORKER_COMMANDS = re.compile(r"^genima (collect|render|draw|eval)(?! (targets|actions|preview)\b)\b")
 
 
 class ReproError(GenimaError):
