@@ -51,9 +51,8 @@ class PixelTargetPipeline(DiffusionPipeline):
     def __call__(self, image: torch.Tensor, class_labels: torch.Tensor | None = None, num_inference_steps: int = 1,
                  generator: torch.Generator | None = None) -> torch.Tensor:
         """``image`` (B,3,H,W) in [-1,1] -> targets (B,3,H,W) in [-1,1]."""
-        weight = next(self.unet.parameters())  # not ``unet.device``: diffusers walks every module for it
-        dtype = weight.dtype
-        cond = image.to(weight.device, dtype)
+        dtype = next(self.unet.parameters()).dtype
+        cond = image.to(self.unet.device, dtype)
         self.scheduler.set_timesteps(num_inference_steps, device=cond.device)
         sample = randn_tensor(cond.shape, generator=generator, device=cond.device, dtype=dtype)
         sample = sample * self.scheduler.init_noise_sigma
@@ -130,8 +129,7 @@ class PixelBackend(DiffusionBackend):
     def class_labels(self, prompts: Sequence[str], dropout: float = 0.0) -> torch.Tensor | None:
         if not self.prompt_conditioning:
             return None
-        device = next(self.unet.parameters()).device  # diffusers' ``unet.device`` walks every module
-        labels = torch.tensor([self._index.get(p, 0) for p in prompts], device=device)
+        labels = torch.tensor([self._index.get(p, 0) for p in prompts], device=self.unet.device)
         if dropout > 0:
             labels = torch.where(torch.rand(len(labels), device=labels.device) < dropout, 0, labels)
         return labels
