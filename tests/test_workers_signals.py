@@ -81,7 +81,8 @@ def test_collect_stops_its_workers_on_sigterm_and_resumes(tmp_path: Path) -> Non
 def test_render_stops_its_workers_on_sigint_and_resumes(tmp_path: Path) -> None:
     from genima.targets.synthetic import write_synthetic_demos
 
-    demos = write_synthetic_demos(tmp_path / "demos", episodes=6, num_steps=40, image_size=48)
+    # enough episodes that a fast machine is still rendering when the signal comes (6 took 12 s in all)
+    demos = write_synthetic_demos(tmp_path / "demos", episodes=20, num_steps=40, image_size=48)
     out = tmp_path / "targets"
     args = ["render", f"demos={demos.root}", f"out_dir={out}", "workers=2",
             "renderer=pyrender", "variants=[diffusion]", "view_size=32"]  # spawned, slow enough to stop
