@@ -86,7 +86,8 @@ def test_render_stops_its_workers_on_sigint_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "targets"
     args = ["render", f"demos={demos.root}", f"out_dir={out}", "workers=2",
             "renderer=pyrender", "variants=[diffusion]", "view_size=32"]  # spawned, slow enough to stop
-    code, _ = _interrupt(args, lambda: (out / "diffusion" / "dataset.json").is_file(), signal.SIGINT)
+    # once an episode is written the workers are rendering and the command's handlers are installed
+    code, _ = _interrupt(args, lambda: any((out / "diffusion" / "episodes").rglob("*.h5")), signal.SIGINT)
     assert code == 130
     _run(args)
     _run(["data", "validate", str(out / "diffusion")])
