@@ -174,14 +174,16 @@ metrics:
   - outputs/checkpoints/controller/metrics.json
   - outputs/eval_targets/target_accuracy.json
 
+# Plots named by id with their files under y: DVC then reads the files only when it draws them. A plot keyed by its
+# file would make `dvc exp save` list the directory output holding it, which fails on a clone whose cache lacks it.
 plots:
-  - outputs/report/plots/success_by_task.json:
+  - success_by_task:
       x: task
-      y: success
+      y: {outputs/report/plots/success_by_task.json: success}
       template: bar_horizontal
-  - outputs/checkpoints/controller/logs/metrics.csv:
+  - controller_loss:
       x: step
-      y: train/loss
-  - outputs/checkpoints/diffusion/logs/metrics.csv:
+      y: {outputs/checkpoints/controller/logs/metrics.csv: train/loss}
+  - diffusion_loss:
       x: step
-      y: train/loss
+      y: {outputs/checkpoints/diffusion/logs/metrics.csv: train/loss}

@@ -177,3 +177,25 @@ def test_a_worker_stage_left_alone_is_restarted_on_every_core(project: Path, mon
     run_stages(plan(project / "dvc.yaml", ["long", "short"]), 2, project / "logs")
     assert (project / "long.runs").read_text().split() == ["workers=1", "workers=2"]  # beside short, then alone
     assert (project / "long.txt").read_text() == "ok"
+
+
+def test_the_projects_plots_let_an_experiment_be_recorded_without_their_outputs(project: Path) -> None:
+    """A fresh clone: ``dvc.lock`` records the directory holding a plot, but neither workspace nor cache has it."""
+    import shutil
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    plots = yaml.safe_load((root / "dvc.yaml").read_text())["plots"]
+    pipeline = yaml.safe_load((project / "dvc.yaml").read_text())
+    make = "import pathlib; p = pathlib.Path('outputs/report/plots'); p.mkdir(parents=True); " \
+           "(p / 'success_by_task.json').write_text('[]')"
+    pipeline["stages"]["report"] = {"cmd": f'{sys.executable} -c "{make}"', "outs": ["outputs/report"]}
+    pipeline["plots"] = plots
+    (project / "dvc.yaml").write_text(yaml.safe_dump(pipeline))
+    subprocess.run([sys.executable, "-m", "dvc", "repro", "-q", "report"], check=True, capture_output=True)
+    shutil.rmtree(project / "outputs")
+    shutil.rmtree(project / ".dvc" / "cache")
+    run(ReproConfig(pipeline="dvc.yaml", targets=["b"], jobs=1, name="fresh", logs="logs"))
+    refs = subprocess.run(["git", "for-each-ref", "refs/exps"], capture_output=True, text=True, check=True).stdout
+    assert refs.strip(), "no experiment recorded"
