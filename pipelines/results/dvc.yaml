@@ -122,12 +122,14 @@ stages:
       expert: {agent: expert, controller: outputs/results/demos/train, diffusion: outputs/results/demos/train}
       oracle: {agent: oracle, controller: outputs/results/checkpoints/controller,
                diffusion: outputs/results/demos/train}
-      genima: {agent: genima, controller: outputs/results/checkpoints/controller,
+      # Genima: the controller trained on the pixel model's own drawings (beyond the paper; docs/decisions.md,
+      # "Controller on drawn targets"); genima-rendered: the paper's recipe, the controller on rendered spheres.
+      genima: {agent: genima, controller: outputs/results/checkpoints/controller_drawn,
                diffusion: outputs/results/checkpoints/diffusion}
+      genima-rendered: {agent: genima, controller: outputs/results/checkpoints/controller,
+                        diffusion: outputs/results/checkpoints/diffusion}
       geometric: {agent: geometric, controller: outputs/results/demos/train,
                   diffusion: outputs/results/checkpoints/diffusion}
-      genima-drawn: {agent: genima, controller: outputs/results/checkpoints/controller_drawn,
-                     diffusion: outputs/results/checkpoints/diffusion}
       genima-refit: {agent: genima-refit, controller: outputs/results/checkpoints/controller,
                      diffusion: outputs/results/checkpoints/diffusion}
       act: {agent: act, controller: outputs/results/checkpoints/act_baseline,
@@ -154,8 +156,8 @@ stages:
       wdir: ../..
       cmd: >-
         genima eval ${O} agent=genima 'perturb=[${item}]' episodes=${fig5_episodes} checkpoints=1 videos=0
-        out_dir=outputs/results/eval/genima-${item}
-      deps: [outputs/results/checkpoints/controller, outputs/results/checkpoints/diffusion, src/genima/evaluate,
+        controller_checkpoint=outputs/results/checkpoints/controller_drawn out_dir=outputs/results/eval/genima-${item}
+      deps: [outputs/results/checkpoints/controller_drawn, outputs/results/checkpoints/diffusion, src/genima/evaluate,
              src/genima/agents]
       params:
         - ${P}: [eval]

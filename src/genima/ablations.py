@@ -19,8 +19,9 @@ of Genima's evaluation tracks is refused by name before anything trains.
 ``outputs/results/ablations/<name>`` for ``genima report`` (the Fig. 4 chart).
 
 The baseline of every group is the results profile itself (the ``table1`` experiment): execution horizon
-20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT, absolute joint actions,
-tiled views and 100 demonstrations per task.
+20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT trained on the pixel
+model's drawings of its training observations (``train_drawn``), absolute joint actions, tiled views, 100
+demonstrations per task and training seed 0.
 """
 
 from __future__ import annotations
@@ -90,6 +91,9 @@ ABLATIONS: tuple[Ablation, ...] = (
     # Beyond the paper: the pixel model trained without the frames where the robot stands still (one image, many
     # targets K steps ahead; docs/decisions.md, "Diffusion agent").
     _one("still_frames", "dropped", "train_diffusion.still_frames.drop=true"),
+    # Beyond the paper: the controller's recipe trained again from other seeds (its weights and batches), the
+    # spread one training leaves, against which the other bars read.
+    *(_one("controller_seed", s, f"train_controller.trainer.seed={s}") for s in (1, 2)),
 )
 
 
@@ -98,7 +102,7 @@ ABLATIONS: tuple[Ablation, ...] = (
 BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
-    "still_frames": "kept"}
+    "still_frames": "kept", "controller_seed": "0"}
 
 
 def find(names: list[str]) -> list[Ablation]:
