@@ -147,3 +147,18 @@ def test_restoring_the_base_keeps_an_output_whose_recorded_version_the_cache_lac
     out.write_text("made again on a new machine")  # the recorded version is nowhere: checkout would delete it
     ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
     assert out.read_text() == "made again on a new machine"
+
+
+def test_restoring_the_base_drops_links_an_ablation_left_in_its_outputs(repo: Path) -> None:
+    """A tracker's ``latest-run`` link (wandb) inside an output, pointing at the ablation's run: DVC keeps no
+    links, so the checkout removes the run and would leave the link dangling, which DVC cannot hash."""
+    from genima.repro import plan
+
+    out = repo / "outputs/results/eval/genima"
+    (out / "run-ablation").mkdir()
+    (out / "run-ablation" / "log.txt").write_text("the ablation's run")
+    (out / "latest-run").symlink_to("run-ablation")
+    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    assert not (out / "latest-run").is_symlink() and not (out / "run-ablation").exists()
+    assert json.loads((out / "metrics.json").read_text())["x"] == "1"
+    assert plan(PIPELINE, ["eval@genima"]) == []  # DVC reads the restored outputs as the recorded base

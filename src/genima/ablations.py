@@ -217,8 +217,20 @@ def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str
     cached = sorted({os.path.relpath(out.fs_path) for stage in _upstream(repo, pipeline, target) for out in stage.outs
                      if out.hash_info and out.hash_info.value and repo.cache.local.exists(out.hash_info.value)})
     if cached:
+        _drop_links(cached)
         subprocess.run([sys.executable, "-m", "dvc", "checkout", "--force", *cached], check=True,
                        capture_output=True)
+
+
+def _drop_links(paths: list[str]) -> None:
+    """Remove the symbolic links inside the outputs at ``paths``, as wandb's ``latest-run``. DVC records none, so
+    checking out the base removes the ablation's run they point at and would leave them dangling, which DVC's next
+    status cannot hash."""
+    for top in map(Path, paths):
+        for dirpath, dirnames, filenames in os.walk(top):
+            for name in dirnames + filenames:
+                if (Path(dirpath) / name).is_symlink():
+                    (Path(dirpath) / name).unlink()
 
 
 def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET,
