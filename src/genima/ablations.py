@@ -94,6 +94,9 @@ ABLATIONS: tuple[Ablation, ...] = (
     # Beyond the paper: the controller's recipe trained again from other seeds (its weights and batches), the
     # spread one training leaves, against which the other bars read.
     *(_one("controller_seed", s, f"train_controller.trainer.seed={s}") for s in (1, 2)),
+    # Beyond the paper: the controller trained twice as long (6000 steps, about 31 CPU minutes: with the pixel
+    # model and its drawings about 100 of Genima's 120).
+    _one("controller_steps", 6000, "train_controller.trainer.max_steps=6000"),
 )
 
 
@@ -102,7 +105,7 @@ ABLATIONS: tuple[Ablation, ...] = (
 BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
-    "still_frames": "kept", "controller_seed": "0"}
+    "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000"}
 
 
 def find(names: list[str]) -> list[Ablation]:
