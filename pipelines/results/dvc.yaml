@@ -365,6 +365,7 @@ stages:
 # What `dvc exp show` lists for each experiment (paths relative to this file).
 metrics:
   - ../../outputs/results/eval/genima/metrics.json
+  - ../../outputs/results/eval/genima-rendered/metrics.json
   - ../../outputs/results/eval/oracle/metrics.json
   - ../../outputs/results/eval/geometric/metrics.json
   - ../../outputs/results/eval/act/metrics.json

@@ -65,3 +65,12 @@ def test_seconds_per_episode_pool_the_checkpoint_sets_of_a_run(tmp_path: Path) -
     rows = {r["label"]: r for r in timing_rows(find_runs([tmp_path]))}
     assert rows["three"] == {"label": "three", "controller": 0.5, "sim": 3.0}
     assert rows["one"] == {"label": "one", "controller": 0.5, "sim": 1.0}
+
+
+def test_runs_of_one_agent_are_told_apart_by_their_folders(tmp_path: Path) -> None:
+    _run(tmp_path, "genima", "genima", {"a": [True]})
+    _run(tmp_path, "genima-rendered", "genima", {"a": [False]})
+    _run(tmp_path, "other", "act", {"a": [True]})
+    _run(tmp_path, "act-again", "act", {"a": [True]})
+    assert sorted(r.label for r in find_runs([tmp_path])) == ["act (act-again)", "act (other)", "genima",
+                                                             "genima (genima-rendered)"]

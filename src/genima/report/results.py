@@ -106,8 +106,8 @@ def find_runs(paths: list[str | Path], required: bool = True) -> list[Run]:
     seen: dict[tuple[str, str], int] = {}
     for r in runs:  # unique within a kind (main table columns, perturbation bars, ablation bars)
         seen[r.kind, r.label] = seen.get((r.kind, r.label), 0) + 1
-    for r in runs:
-        if seen[r.kind, r.label] > 1:
+    for r in runs:  # the run in the folder named like the label keeps it; the others get their folder's name
+        if seen[r.kind, r.label] > 1 and r.path.name != r.label:
             r.label = f"{r.label} ({r.path.name})"
     return runs
 
