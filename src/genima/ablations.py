@@ -95,8 +95,10 @@ ABLATIONS: tuple[Ablation, ...] = (
     # spread one training leaves, against which the other bars read.
     *(_one("controller_seed", s, f"train_controller.trainer.seed={s}") for s in (1, 2)),
     # Beyond the paper: the controller trained twice as long (6000 steps, about 31 CPU minutes: with the pixel
-    # model and its drawings about 100 of Genima's 120).
+    # model and its drawings about 100 of Genima's 120), from seed 0 and from two more.
     _one("controller_steps", 6000, "train_controller.trainer.max_steps=6000"),
+    *(_one("controller_steps", f"6000-seed-{s}", "train_controller.trainer.max_steps=6000",
+           f"train_controller.trainer.seed={s}") for s in (1, 2)),
 )
 
 
