@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
@@ -54,3 +55,14 @@ print("went on", flush=True)
 
 def test_terminated_exits_with_128_plus_the_signal() -> None:
     assert Terminated(15).code == 143 and Terminated(1).code == 129
+
+
+def test_sigint_stops_a_command_that_inherited_it_as_ignored() -> None:
+    """A shell's background job or a pytest-xdist worker starts with SIGINT ignored; Python would then drop it."""
+    code = ("from genima.signals import install_signal_handlers; install_signal_handlers(); import time; "
+            "print('ready', flush=True); time.sleep(30)")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) != 0 and "KeyboardInterrupt" in proc.stderr.read()

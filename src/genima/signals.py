@@ -34,9 +34,11 @@ def _handler(signum: int, frame: Any) -> None:
 
 
 def install_signal_handlers() -> None:
-    """Turn SIGTERM and SIGHUP into :class:`Terminated` (SIGINT already raises KeyboardInterrupt)."""
+    """Turn SIGTERM and SIGHUP into :class:`Terminated`, and SIGINT into KeyboardInterrupt even when the process
+    inherited it as ignored (a shell's background job, a pytest-xdist worker), where Python would drop it."""
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def raise_if_terminated() -> None:
