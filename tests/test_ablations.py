@@ -18,31 +18,48 @@ from genima.ablations import (
     check,
     find,
     queue_command,
-    tracked_params,
+    tracked_by_target,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def tracked(request) -> set[str]:
+def tracked_by(request) -> dict[str, set[str]]:
     import os
 
     here = os.getcwd()
     os.chdir(ROOT)
     try:
-        return tracked_params(ROOT)
+        return tracked_by_target(list(ABLATIONS))
     finally:
         os.chdir(here)
 
 
+@pytest.fixture(scope="module")
+def evaluation_outputs() -> dict[str, list[str]]:
+    """Each stage of the results pipeline (``eval@genima``, ...) -> the outputs it declares."""
+    from dvc.repo import Repo
+
+    stages = [s for s in Repo(str(ROOT)).index.stages if s.path_in_repo == str(PIPELINE)]
+    return {s.addressing.rpartition(":")[2]: [str(o.def_path) for o in s.outs] for s in stages}
+
+
+@pytest.fixture(scope="module")
+def tracked(tracked_by: dict[str, set[str]]) -> set[str]:
+    return tracked_by["eval@genima"]
+
+
 @pytest.mark.parametrize("ablation", ABLATIONS, ids=lambda a: a.name)
-def test_each_ablation_reaches_a_stage_upstream_of_genimas_evaluation(ablation: Ablation, tracked: set[str],
-                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+def test_each_ablation_reaches_a_stage_upstream_of_its_evaluation(ablation: Ablation,
+                                                                   tracked_by: dict[str, set[str]],
+                                                                   evaluation_outputs: dict[str, list[str]],
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
-    check(ablation, tracked)
+    check(ablation, tracked_by[ablation.target])
     cmd = queue_command(ablation)
-    assert cmd[cmd.index("--name") + 1] == ablation.name and f"{PIPELINE}:eval@genima" in cmd
+    assert cmd[cmd.index("--name") + 1] == ablation.name and f"{PIPELINE}:{ablation.target}" in cmd
+    assert str(ablation.evaluation) in evaluation_outputs[ablation.target]  # where collect fetches it from
     assert f"{PROFILE}:++eval.ablation={ablation.group}" in cmd  # the report groups the bars by it
 
 

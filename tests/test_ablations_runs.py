@@ -18,15 +18,16 @@ from genima.ablations import Ablation, AblationError, experiment_revision, run_a
 PIPELINE = Path("pipelines/results/dvc.yaml")
 PROFILE = Path("pipelines/results/params.yaml")
 
-#: "make" stands for the upstream stages (it logs each run), "eval@genima" for Genima's evaluation; it fails
-#: once when the profile says so, as a killed run would.
+#: "make" stands for the upstream stages (it logs each run), "eval@genima" for Genima's evaluation and "eval@act"
+#: for another agent's; an evaluation fails once when the profile says so, as a killed run would.
 STAGES = {
     "stages": {
         "make": {"wdir": "../..", "cmd": f"{sys.executable} make.py", "deps": ["make.py"],
                  "params": [{str(PROFILE): ["a"]}], "outs": [{"outputs/results/a.txt": {"persist": True}}]},
-        "eval": {"foreach": ["genima"], "do": {
-            "wdir": "../..", "cmd": f"{sys.executable} evaluate.py", "deps": ["outputs/results/a.txt", "evaluate.py"],
-            "params": [{str(PROFILE): ["eval"]}], "outs": [{"outputs/results/eval/genima": {"persist": True}}]}},
+        "eval": {"foreach": ["genima", "act"], "do": {
+            "wdir": "../..", "cmd": f"{sys.executable} evaluate.py ${{item}}",
+            "deps": ["outputs/results/a.txt", "evaluate.py"], "params": [{str(PROFILE): ["eval"]}],
+            "outs": [{"outputs/results/eval/${item}": {"persist": True}}]}},
         # a stage Genima's evaluation does not need, never recorded (as one still running would be)
         "other": {"wdir": "../..", "cmd": "echo done > outputs/results/other.txt",
                   "outs": [{"outputs/results/other.txt": {"persist": True}}]},
@@ -45,10 +46,11 @@ EVALUATE = """import json, os, pathlib, sys, yaml
 p = yaml.safe_load(open("pipelines/results/params.yaml"))
 if p["a"].get("fail_once") and not os.path.exists("failed_once"):
     open("failed_once", "w").close(); sys.exit(1)
-out = pathlib.Path("outputs/results/eval/genima"); out.mkdir(parents=True, exist_ok=True)
+agent = sys.argv[1]
+out = pathlib.Path("outputs/results/eval") / agent; out.mkdir(parents=True, exist_ok=True)
 x = pathlib.Path("outputs/results/a.txt").read_text()
 (out / "metrics.json").write_text(json.dumps({"x": x, "ablation": p["eval"]["ablation"]}))
-(out / "eval_info.json").write_text(json.dumps({"agent": "genima", "x": x, "ablation": p["eval"]["ablation"],
+(out / "eval_info.json").write_text(json.dumps({"agent": agent, "x": x, "ablation": p["eval"]["ablation"],
                                                 "ablation_value": str(p["eval"]["ablation_value"])}))
 """
 
@@ -73,7 +75,7 @@ def repo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
         _sh(root, *cmd)
     monkeypatch.chdir(root)
     monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    _sh(root, *dvc, "repro", f"{PIPELINE}:eval@genima")  # the base (table1) results, committed
+    _sh(root, *dvc, "repro", f"{PIPELINE}:eval@genima", f"{PIPELINE}:eval@act")  # the base (table1), committed
     _sh(root, "git", "add", "-A")
     _sh(root, "git", "commit", "-qm", "base")
     (root / "make.log").write_text("")
@@ -86,15 +88,15 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
     edited = (repo / PROFILE).read_text()
     (repo / PROFILE).write_text(edited.replace("x: 1", "x: 7"))  # a change of the user's, no ablation's
     with pytest.raises(AblationError, match="uncommitted changes that are no ablation's"):
-        run_all([], PIPELINE, PROFILE, "eval@genima", checked=False)
+        run_all([], PIPELINE, PROFILE, checked=False)
     assert "x: 7" in (repo / PROFILE).read_text()  # left as it was
     (repo / PROFILE).write_text(edited)
     (repo / "outputs/results/other.txt").write_text("partial")  # another stage's output, in progress
     with pytest.raises(AblationError, match="rerun to resume"):
-        run_all([], PIPELINE, PROFILE, "eval@genima", checked=False)
+        run_all([], PIPELINE, PROFILE, checked=False)
     assert experiment_revision("x-2") is not None and experiment_revision("x-3") is None
     assert ablations.holds(chosen[1], PROFILE)  # the workspace still holds the interrupted ablation
-    assert run_all([], PIPELINE, PROFILE, "eval@genima", checked=False) == ["x-3"]  # x-2 is not run again
+    assert run_all([], PIPELINE, PROFILE, checked=False) == ["x-3"]  # x-2 is not run again
     # each ablation's upstream stage ran once: the interrupted one resumed without redoing it
     assert (repo / "make.log").read_text().split() == ["2", "3"]
     assert _sh(repo, "git", "status", "--porcelain", str(PROFILE)) == ""  # the base is back
@@ -110,6 +112,23 @@ def test_ablations_run_one_after_another_from_the_base_and_resume(repo: Path, mo
     infos = {p.name: json.loads((p / "eval_info.json").read_text()) for p in fetched}
     assert {n: (i["x"], i["ablation"], i["ablation_value"]) for n, i in infos.items()} == {
         "x-1": ("1", "x", "1"), "x-2": ("2", "x", "2"), "x-3": ("3", "x", "3")}
+
+
+def test_ablations_of_two_evaluations_each_run_theirs_from_the_base_of_both(repo: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """An ablation of another agent (ACT on RGB, ``eval@act``) reruns that agent's evaluation; the next ablation
+    starts from the base of every evaluation, and ``collect`` fetches each from its own folder."""
+    chosen = (Ablation("x", "2", ("a.x=2",)), Ablation("y", "5", ("a.x=5",), "eval@act"))
+    monkeypatch.setattr(ablations, "ABLATIONS", chosen)
+    assert chosen[1].evaluation == Path("outputs/results/eval/act")
+    assert run_all([], PIPELINE, PROFILE, checked=False) == ["x-2", "y-5"]
+    for agent in ("genima", "act"):  # both back at the base
+        assert json.loads((repo / f"outputs/results/eval/{agent}/metrics.json").read_text())["x"] == "1"
+    assert f"{PIPELINE}:eval@act" in ablations.queue_command(chosen[1])
+    monkeypatch.setattr(ablations, "BASE_VALUES", {"x": "1", "y": "1"})
+    infos = {p.name: json.loads((p / "eval_info.json").read_text()) for p in ablations.collect([])}
+    assert {n: (i["agent"], i["x"], i["ablation"]) for n, i in infos.items()} == {
+        "x-1": ("genima", "1", "x"), "x-2": ("genima", "2", "x"), "y-1": ("act", "1", "y"), "y-5": ("act", "5", "y")}
 
 
 def test_dvc_queues_an_ablation_whose_keys_the_profile_leaves_at_their_defaults(repo: Path) -> None:
@@ -129,7 +148,7 @@ def test_an_ablation_on_a_machine_without_the_cache_makes_again_what_it_lacks(re
     shutil.rmtree(repo / ".dvc" / "cache")
     shutil.rmtree(repo / "outputs")
     monkeypatch.setattr(ablations, "ABLATIONS", (Ablation("x", "2", ("a.x=2",)),))
-    assert run_all([], PIPELINE, PROFILE, "eval@genima", checked=False) == ["x-2"]
+    assert run_all([], PIPELINE, PROFILE, checked=False) == ["x-2"]
     assert (repo / "make.log").read_text().split() == ["2"]
     shown = json.loads(_sh(repo, sys.executable, "-m", "dvc", "exp", "show", "--json"))
     assert "x-2" in json.dumps(shown)
@@ -139,13 +158,13 @@ def test_an_ablation_on_a_machine_without_the_cache_makes_again_what_it_lacks(re
 def test_restoring_the_base_keeps_an_output_whose_recorded_version_the_cache_lacks(repo: Path) -> None:
     out = repo / "outputs/results/a.txt"
     out.write_text("made again")  # an edited output: DVC's cache holds the recorded version
-    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    ablations.restore_base(PIPELINE, PROFILE, ("eval@genima",))
     assert out.read_text() == "1"
     import shutil
 
     shutil.rmtree(repo / ".dvc" / "cache")
     out.write_text("made again on a new machine")  # the recorded version is nowhere: checkout would delete it
-    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    ablations.restore_base(PIPELINE, PROFILE, ("eval@genima",))
     assert out.read_text() == "made again on a new machine"
 
 
@@ -158,7 +177,7 @@ def test_restoring_the_base_drops_links_an_ablation_left_in_its_outputs(repo: Pa
     (out / "run-ablation").mkdir()
     (out / "run-ablation" / "log.txt").write_text("the ablation's run")
     (out / "latest-run").symlink_to("run-ablation")
-    ablations.restore_base(PIPELINE, PROFILE, "eval@genima")
+    ablations.restore_base(PIPELINE, PROFILE, ("eval@genima",))
     assert not (out / "latest-run").is_symlink() and not (out / "run-ablation").exists()
     assert json.loads((out / "metrics.json").read_text())["x"] == "1"
     assert plan(PIPELINE, ["eval@genima"]) == []  # DVC reads the restored outputs as the recorded base

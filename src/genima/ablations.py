@@ -1,9 +1,9 @@
 """The paper's Fig. 4 ablations as named DVC experiments of the results pipeline (``pipelines/results/``).
 
 Each :class:`Ablation` is a set of overrides of the results profile, made into one named experiment that
-targets Genima's evaluation (``eval@genima``), so exactly the stages the overrides reach run again. Every
-override is checked first: a key the profile does not have, a value it refuses, or a key that no stage upstream
-of Genima's evaluation tracks is refused by name before anything trains.
+targets an evaluation stage (Genima's, ``eval@genima``, unless it names another), so exactly the stages the
+overrides reach run again. Every override is checked first: a key the profile does not have, a value it refuses,
+or a key that no stage upstream of the ablation's evaluation tracks is refused by name before anything trains.
 
 * ``genima ablations run`` runs them one after another in the workspace, each from the committed base
   (the ``table1`` results: profile and ``dvc.lock`` at HEAD, outputs checked out of DVC's cache): it writes the
@@ -16,12 +16,13 @@ of Genima's evaluation tracks is refused by name before anything trains.
   temporary copy checked out from the committed base); an interrupted queued experiment starts over.
 
 ``genima ablations collect`` fetches each finished experiment's evaluation folder with ``dvc get`` into
-``outputs/results/ablations/<name>`` for ``genima report`` (the Fig. 4 chart).
+``outputs/results/ablations/<name>`` for ``genima report`` (the Fig. 4 chart, a panel per group).
 
 The baseline of every group is the results profile itself (the ``table1`` experiment): execution horizon
 20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT trained on the pixel
 model's drawings of its training observations (``train_drawn``), absolute joint actions, tiled views, 100
-demonstrations per task and training seed 0.
+demonstrations per task and training seed 0. The ACT-on-RGB groups evaluate the baseline (``eval@act``) as
+Table 1 trains it: 3000 steps from seed 0.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ log = get_logger("genima.ablations")
 PIPELINE = Path("pipelines/results/dvc.yaml")
 PROFILE = Path("pipelines/results/params.yaml")
 TARGET = "eval@genima"
+EVALUATIONS = Path("outputs/results/eval")
 COLLECTED = Path("outputs/results/ablations")
 
 
@@ -53,11 +55,18 @@ class AblationError(GenimaError):
 
 @dataclass(frozen=True)
 class Ablation:
-    """One bar of Fig. 4: ``group`` (the panel) at ``value``, made by ``overrides`` of the results profile."""
+    """One bar of Fig. 4: ``group`` (the panel) at ``value``, made by ``overrides`` of the results profile and
+    measured by the evaluation stage ``target``."""
 
     group: str
     value: str
     overrides: tuple[str, ...]
+    target: str = TARGET
+
+    @property
+    def evaluation(self) -> Path:
+        """The folder ``target`` writes (``eval@<key>`` writes ``outputs/results/eval/<key>``)."""
+        return EVALUATIONS / self.target.partition("@")[2]
 
     @property
     def name(self) -> str:
@@ -69,8 +78,8 @@ class Ablation:
         return (*self.overrides, f"eval.ablation={self.group}", f"eval.ablation_value={self.value}")
 
 
-def _one(group: str, value: Any, *overrides: str) -> Ablation:
-    return Ablation(group, str(value), tuple(overrides))
+def _one(group: str, value: Any, *overrides: str, target: str = TARGET) -> Ablation:
+    return Ablation(group, str(value), tuple(overrides), target)
 
 
 #: Paper Fig. 4 on our suite. SD vs SDXL is left out: the from-scratch pixel backend has no such choice.
@@ -99,6 +108,12 @@ ABLATIONS: tuple[Ablation, ...] = (
     _one("controller_steps", 6000, "train_controller.trainer.max_steps=6000"),
     *(_one("controller_steps", f"6000-seed-{s}", "train_controller.trainer.max_steps=6000",
            f"train_controller.trainer.seed={s}") for s in (1, 2)),
+    # Beyond the paper: the baseline, ACT on RGB, trained again from the same seeds and for the same lengths, so
+    # that Genima and the baseline compare over equal numbers of trainings.
+    *(_one("act_seed", s, f"train_act_baseline.trainer.seed={s}", target="eval@act") for s in (1, 2)),
+    _one("act_steps", 6000, "train_act_baseline.trainer.max_steps=6000", target="eval@act"),
+    *(_one("act_steps", f"6000-seed-{s}", "train_act_baseline.trainer.max_steps=6000",
+           f"train_act_baseline.trainer.seed={s}", target="eval@act") for s in (1, 2)),
 )
 
 
@@ -107,7 +122,8 @@ ABLATIONS: tuple[Ablation, ...] = (
 BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
-    "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000"}
+    "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000", "act_seed": "0",
+    "act_steps": "3000"}
 
 
 def find(names: list[str]) -> list[Ablation]:
@@ -130,22 +146,27 @@ def _upstream(repo: Any, pipeline: Path, target: str) -> list[Any]:
     return [found, *nx.descendants(repo.index.graph, found)]
 
 
-def tracked_params(root: Path = Path()) -> set[str]:
-    """The params of the results profile that the stages upstream of Genima's evaluation (itself included)
-    track, as DVC sees them."""
+def tracked_params(root: Path = Path(), target: str = TARGET) -> set[str]:
+    """The params of the results profile that the stages upstream of the evaluation ``target`` (itself
+    included) track, as DVC sees them."""
     from dvc.repo import Repo
 
     keys: set[str] = set()
-    for stage in _upstream(Repo(str(root)), PIPELINE, TARGET):
+    for stage in _upstream(Repo(str(root)), PIPELINE, target):
         for dep in stage.deps:
             if dep.__class__.__name__ == "ParamsDependency" and Path(dep.def_path) == PROFILE:
                 keys.update(dep.params)
     return keys
 
 
+def tracked_by_target(ablations: list[Ablation]) -> dict[str, set[str]]:
+    """:func:`tracked_params` of each evaluation the ``ablations`` target."""
+    return {t: tracked_params(target=t) for t in sorted({a.target for a in ablations})}
+
+
 def check(ablation: Ablation, tracked: set[str], profile: Path = PROFILE) -> None:
     """Refuse an ablation whose override names a key the profile's config does not have, a value it does not
-    accept, or a key no stage upstream of Genima's evaluation tracks (it would change nothing)."""
+    accept, or a key no stage upstream of its evaluation tracks (``tracked``: it would change nothing)."""
     from genima.config import ConfigError
     from genima.sections import SECTIONS, load_config
 
@@ -160,17 +181,16 @@ def check(ablation: Ablation, tracked: set[str], profile: Path = PROFILE) -> Non
             raise AblationError(f"ablation '{ablation.name}': override '{override}': {exc}") from None
         if not any(key == t or key.startswith(t + ".") for t in tracked):
             raise AblationError(f"ablation '{ablation.name}': override '{override}' reaches no stage upstream of "
-                                f"{TARGET} in {PIPELINE} (tracked: {sorted(tracked)})")
+                                f"{ablation.target} in {PIPELINE} (tracked: {sorted(tracked)})")
 
 
-def queue_command(ablation: Ablation, pipeline: Path = PIPELINE, profile: Path = PROFILE,
-                  target: str = TARGET) -> list[str]:
+def queue_command(ablation: Ablation, pipeline: Path = PIPELINE, profile: Path = PROFILE) -> list[str]:
     """The ``dvc exp run --queue`` command that puts one ablation in DVC's run queue. Each override is ``++``
     (Hydra's set-or-add): ``-S key=value`` refuses a key the profile leaves at its default, as
     ``eval.ablation``."""
     sets = [arg for o in ablation.all_overrides() for arg in ("-S", f"{profile}:++{o}")]
-    return [sys.executable, "-m", "dvc", "exp", "run", "--queue", "--name", ablation.name, f"{pipeline}:{target}",
-            *sets]
+    return [sys.executable, "-m", "dvc", "exp", "run", "--queue", "--name", ablation.name,
+            f"{pipeline}:{ablation.target}", *sets]
 
 
 def _git(*args: str) -> str:
@@ -201,9 +221,10 @@ def apply_overrides(ablation: Ablation, profile: Path = PROFILE) -> None:
             node[leaf] = yaml.safe_load(raw)
 
 
-def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET) -> None:
-    """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and the outputs of ``target`` and the
-    stages upstream of it from DVC's cache. Only those: checking out the whole pipeline would delete the
+def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE,
+                 targets: tuple[str, ...] = (TARGET,)) -> None:
+    """Put the committed base back: the profile and ``dvc.lock`` of HEAD, and the outputs of ``targets`` and the
+    stages upstream of them from DVC's cache. Only those: checking out the whole pipeline would delete the
     persistent outputs of stages that are running or have not been recorded yet (DVC removes an output that
     ``dvc.lock`` has no hash for), and fail on stages never run.
 
@@ -219,7 +240,8 @@ def restore_base(pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str
                             f"name=table1`), then commit {lock} and {profile}")
     _git("checkout", "HEAD", "--", *tracked)
     repo = Repo(".")
-    cached = sorted({os.path.relpath(out.fs_path) for stage in _upstream(repo, pipeline, target) for out in stage.outs
+    cached = sorted({os.path.relpath(out.fs_path) for target in targets
+                     for stage in _upstream(repo, pipeline, target) for out in stage.outs
                      if out.hash_info and out.hash_info.value and repo.cache.local.exists(out.hash_info.value)})
     if cached:
         _drop_links(cached)
@@ -238,8 +260,8 @@ def _drop_links(paths: list[str]) -> None:
                     (Path(dirpath) / name).unlink()
 
 
-def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, target: str = TARGET,
-            checked: bool = True, jobs: int = 2, logs: Path = Path("outputs/results/logs")) -> list[str]:
+def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE, checked: bool = True,
+            jobs: int = 2, logs: Path = Path("outputs/results/logs")) -> list[str]:
     """Run the ablations named one after another in the workspace, each one's stages ``jobs`` at a time (see
     the module docstring); returns the names run now. ``checked=False`` skips the config checks (for pipelines
     that are not genima's)."""
@@ -247,9 +269,11 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
 
     chosen = find(names)
     if checked:
-        tracked = tracked_params()
+        tracked = tracked_by_target(chosen)
         for a in chosen:
-            check(a, tracked)
+            check(a, tracked[a.target])
+    # every ablation starts from the base of all the evaluations they touch, so none inherits another's outputs
+    targets = tuple(sorted({a.target for a in chosen}))
     edited = _git("status", "--porcelain", "--", str(profile)).strip()
     if edited and not any(holds(a, profile) for a in chosen):
         raise AblationError(f"{profile} has uncommitted changes that are no ablation's: commit them (the ablations "
@@ -263,28 +287,28 @@ def run_all(names: list[str], pipeline: Path = PIPELINE, profile: Path = PROFILE
             if holds(a, profile):
                 log.info(f"ablation '{a.name}': resuming in the workspace")
             else:
-                restore_base(pipeline, profile, target)
+                restore_base(pipeline, profile, targets)
                 apply_overrides(a, profile)
-            stages = plan(pipeline, [target])
+            stages = plan(pipeline, [a.target])
             log.info(f"ablation '{a.name}': {len(stages)} stage(s): {[s.name for s in stages]}")
             run_stages(stages, jobs, logs / a.name, a.name)
-            subprocess.run(record_command(pipeline, [s.name for s in stages] or [target], a.name), check=True)
+            subprocess.run(record_command(pipeline, [s.name for s in stages] or [a.target], a.name), check=True)
             ran.append(a.name)
     except ReproError as exc:
         raise AblationError(f"ablation '{a.name}': {exc}") from None
     except subprocess.CalledProcessError as exc:
         raise AblationError(f"ablation '{a.name}': saving the experiment failed ({' '.join(exc.cmd[2:])}); "
                             "rerun to resume it") from None
-    restore_base(pipeline, profile, target)
+    restore_base(pipeline, profile, targets)
     return ran
 
 
 def queue(names: list[str], dry_run: bool = False) -> list[list[str]]:
     """Check every ablation named, then queue them (``dry_run``: only print the commands)."""
     chosen = find(names)
-    tracked = tracked_params()
+    tracked = tracked_by_target(chosen)
     for a in chosen:
-        check(a, tracked)
+        check(a, tracked[a.target])
     commands = [queue_command(a) for a in chosen]
     for cmd in commands:
         print(" ".join(cmd[2:] if cmd[:3] == [sys.executable, "-m", "dvc"] else cmd))
@@ -304,16 +328,17 @@ def experiment_revision(name: str) -> str | None:
     return None
 
 
-def _fetch(rev: str, out: Path) -> str:
-    """``dvc get`` Genima's evaluation of revision ``rev`` into ``out``; the error text, or "" when it worked."""
-    proc = subprocess.run([sys.executable, "-m", "dvc", "get", ".", "outputs/results/eval/genima", "--rev", rev,
+def _fetch(rev: str, evaluation: Path, out: Path) -> str:
+    """``dvc get`` the ``evaluation`` folder of revision ``rev`` into ``out``; the error text, or "" when it
+    worked."""
+    proc = subprocess.run([sys.executable, "-m", "dvc", "get", ".", str(evaluation), "--rev", rev,
                            "-o", str(out), "--force"], capture_output=True, text=True)
     return "" if proc.returncode == 0 else proc.stderr.strip()[-200:]
 
 
 def collect(names: list[str]) -> list[Path]:
-    """Fetch each finished ablation experiment's Genima evaluation into ``outputs/results/ablations/<name>``, and
-    the base's (HEAD, the ``table1`` results) once per group, labelled with the group's base value."""
+    """Fetch each finished ablation experiment's evaluation into ``outputs/results/ablations/<name>``, and the
+    base's (HEAD, the ``table1`` results) once per group, labelled with the group's base value."""
     from genima.fileio import read_json, write_json
 
     fetched = []
@@ -323,16 +348,18 @@ def collect(names: list[str]) -> list[Path]:
         if rev is None:
             log.warning(f"ablation '{a.name}': no experiment of that name yet (`genima ablations run`)")
             continue
-        error = _fetch(rev, COLLECTED / a.name)
+        error = _fetch(rev, a.evaluation, COLLECTED / a.name)
         if error:
-            log.warning(f"ablation '{a.name}': experiment {rev[:7]} has no Genima evaluation to fetch ({error})")
+            log.warning(f"ablation '{a.name}': experiment {rev[:7]} has no evaluation {a.evaluation} to fetch "
+                        f"({error})")
             continue
         fetched.append(COLLECTED / a.name)
     for group in sorted({a.group for a in chosen if COLLECTED / a.name in fetched}):
+        evaluation = next(a.evaluation for a in chosen if a.group == group)
         base = Ablation(group, BASE_VALUES[group], ())
-        error = _fetch("HEAD", COLLECTED / base.name)
+        error = _fetch("HEAD", evaluation, COLLECTED / base.name)
         if error:
-            raise AblationError(f"the base's Genima evaluation (HEAD) cannot be fetched: {error}")
+            raise AblationError(f"the base's evaluation {evaluation} (HEAD) cannot be fetched: {error}")
         info_path = COLLECTED / base.name / "eval_info.json"
         info = read_json(info_path)
         write_json(info_path, {**info, "ablation": group, "ablation_value": base.value})
@@ -344,7 +371,7 @@ def collect(names: list[str]) -> list[Path]:
 
 def run_list(cfg: AblationsConfig) -> int:
     for a in find(cfg.names):
-        print(f"{a.name:<28} {' '.join(a.overrides)}")
+        print(f"{a.name:<28} {a.target:<12} {' '.join(a.overrides)}")
     return 0
 
 
