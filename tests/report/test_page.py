@@ -183,3 +183,26 @@ def test_report_shows_the_drops_the_scaling_and_the_hallucination_score(tmp_path
     html = (out / "report.html").read_text()
     assert "Hallucination score" in html and "plots/perturbation_drops.png" in html and "plots/scaling.png" in html
     assert json.loads((out / "plots" / "perturbation_drops.json").read_text())[0]["drop"] == pytest.approx(0.4)
+
+
+def test_a_recipe_retrained_from_several_seeds_is_pooled_over_them(tmp_path):
+    """The seeds of the profile's recipe (a ``*_seed`` group) and of another setting (``6000-seed-<n>``) each pool
+    into one row: their episodes per task, the mean over tasks, each seed's mean; a setting of one seed none."""
+    res = tmp_path / "results"
+    for seed, (drawer, button) in enumerate(((2, 8), (4, 6), (0, 7))):  # seed means 50, 50, 35
+        make_run(res, f"cs{seed}", "genima", {"open_drawer": (drawer, 10), "push_button": (button, 10)},
+                 ablation="controller_seed", ablation_value=str(seed))
+    for value, (drawer, button) in (("3000", (2, 8)), ("6000", (5, 9)), ("6000-seed-1", (3, 7))):
+        make_run(res, f"st{value}", "genima", {"open_drawer": (drawer, 10), "push_button": (button, 10)},
+                 ablation="controller_steps", ablation_value=value)
+    out = tmp_path / "report"
+    assert report(ReportConfig(results=[str(res)], out_dir=str(out), target_accuracy=[])) == 0
+    md = (out / "report.md").read_text()
+    assert "## Over training seeds" in md
+    # seeds 0, 1, 2: drawer 6/30, button 21/30; mean (20 + 70) / 2 = 45; std of 50, 50, 35 is 8.7
+    assert ("| genima | controller seed | profile | 0, 1, 2 | 20.0 | 70.0 | **45.0** (33-58) | 50.0 / 50.0 / 35.0 "
+            "| 8.7 | 60 |") in md
+    assert "| genima | controller steps | 6000 | 0, 1 | 40.0 | 80.0 | **60.0**" in md
+    records = json.loads((out / "plots" / "seed_pools.json").read_text())
+    assert [(r["group"], r["setting"], r["seeds"]) for r in records] == [
+        ("controller_seed", "profile", [0, 1, 2]), ("controller_steps", "6000", [0, 1])]  # 3000: one seed

@@ -74,3 +74,14 @@ def test_runs_of_one_agent_are_told_apart_by_their_folders(tmp_path: Path) -> No
     _run(tmp_path, "act-again", "act", {"a": [True]})
     assert sorted(r.label for r in find_runs([tmp_path])) == ["act (act-again)", "act (other)", "genima",
                                                              "genima (genima-rendered)"]
+
+
+@pytest.mark.parametrize("group,value,expected", [
+    ("controller_steps", "6000-seed-2", ("6000", 2)), ("controller_steps", "6000", ("6000", 0)),
+    ("controller_seed", "1", ("profile", 1)), ("act_seed", "0", ("profile", 0)),
+    ("demos", "25", ("25", 0)), ("execution_horizon", "seed-x", ("seed-x", 0))])
+def test_an_ablation_bar_names_its_setting_and_training_seed(group: str, value: str,
+                                                             expected: tuple[str, int]) -> None:
+    from genima.report.results import seed_of
+
+    assert seed_of(group, value) == expected

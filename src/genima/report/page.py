@@ -4,7 +4,8 @@
 
 * ``report.md`` and ``report.html``: the success table in the layout of the paper's Table 1 (tasks x
   agents, best of each row in bold, mean over tasks last), a per-task bar chart, the perturbation chart
-  (Fig. 5) and ablation plots (Fig. 4) when such runs exist, time per episode spent in each part, sample
+  (Fig. 5) and ablation plots (Fig. 4) when such runs exist (with the recipes an ablation retrained from
+  several seeds pooled over them), time per episode spent in each part, sample
   drawn target images and links to rollout videos (copied into ``OUT/media`` so the folder is portable);
 * ``metrics.json``: ``{run label: {task: success rate, ..., "mean": ...}}``, read by ``dvc metrics show``
   (also written to ``metrics_file`` when set: the root pipeline's git-tracked ``metrics.json``, which holds a
@@ -35,11 +36,12 @@ from genima.report.results import (
     find_runs,
     perturbation_drops,
     perturbation_groups,
+    seed_pools,
     spatial_runs,
     timing_rows,
 )
 from genima.report.scaling import error_points, extrapolate, success_points
-from genima.report.tables import Section, drop_section, hallucination_section, scaling_section
+from genima.report.tables import Section, drop_section, hallucination_section, scaling_section, seed_section
 
 log = get_logger("genima.report")
 
@@ -255,6 +257,9 @@ def run(cfg: ReportConfig) -> int:
     if drops:
         chart = plots.perturbation_drops(drops, out_dir / "plots" / "perturbation_drops.png")
         sections.append(replace(drop_section(drops), figure=str(chart.relative_to(out_dir))))
+    pools = seed_pools(abl)
+    if pools:
+        sections.append(seed_section(pools))
     scaling_runs = find_runs(cfg.scaling, required=False)
     points = error_points(cfg.scaling) + success_points(main + scaling_runs)
     if points:

@@ -2,11 +2,13 @@
 
 An evaluation folder is one with an ``eval_info.json`` (written by ``genima eval``). Runs are split into
 *main* runs (no perturbation, no ablation: the columns of the success table), *perturbation* runs (compared
-with the main run of the same agent, paper Fig. 5) and *ablation* runs (grouped by ``ablation``, Fig. 4).
+with the main run of the same agent, paper Fig. 5) and *ablation* runs (grouped by ``ablation``, Fig. 4). The
+ablation bars that retrain one recipe from other seeds are pooled per recipe (:func:`seed_pools`).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -232,6 +234,54 @@ def ablation_groups(runs: list[Run]) -> dict[str, list[Run]]:
             return 1, 0.0, r.ablation_value
 
     return {g: sorted(rs, key=key) for g, rs in sorted(groups.items())}
+
+
+_SEEDED = re.compile(r"^(?P<setting>.+)-seed-(?P<seed>\d+)$")
+
+
+def seed_of(group: str, value: str) -> tuple[str, int]:
+    """(setting, training seed) of an ablation bar: ``6000-seed-1`` is seed 1 of the setting 6000; in a group of
+    seeds (``controller_seed``) the value is the seed of the results profile's own setting ("profile"); any other
+    value is seed 0 of itself (the profile trains from seed 0)."""
+    seeded = _SEEDED.match(value)
+    if seeded:
+        return seeded["setting"], int(seeded["seed"])
+    if group.endswith("_seed") and value.isdigit():
+        return "profile", int(value)
+    return value, 0
+
+
+@dataclass(frozen=True)
+class SeedPool:
+    """One recipe (ablation ``group`` at ``setting``) trained from several ``seeds``, one evaluation each."""
+
+    group: str
+    setting: str
+    seeds: list[int]
+    runs: list[Run]
+
+    def pooled(self) -> dict[str, Any]:
+        """Every seed's episodes pooled per task, like the checkpoints of one evaluation (tasks weighted
+        equally, the Wilson interval over all episodes); ``per_checkpoint`` holds each seed's rate."""
+        from genima.evaluate.metrics import average_runs
+
+        return average_runs({str(s): {"tasks": r.tasks} for s, r in zip(self.seeds, self.runs, strict=True)},
+                            task_order(self.runs))
+
+
+def seed_pools(groups: dict[str, list[Run]]) -> list[SeedPool]:
+    """The recipes of :func:`ablation_groups` evaluated from at least two training seeds (:func:`seed_of`)."""
+    pools = []
+    for group, runs in groups.items():
+        by_setting: dict[str, dict[int, Run]] = {}
+        for r in runs:
+            setting, seed = seed_of(group, r.ablation_value)
+            by_setting.setdefault(setting, {})[seed] = r
+        for setting, seeded in by_setting.items():
+            if len(seeded) > 1:
+                seeds = sorted(seeded)
+                pools.append(SeedPool(group, setting, seeds, [seeded[x] for x in seeds]))
+    return pools
 
 
 def timing_rows(runs: list[Run]) -> list[dict[str, Any]]:

@@ -1,6 +1,6 @@
-"""The report's tables beyond the main one: perturbation drops (paper Fig. 5), the scaling of Genima with training
-compute and its extrapolation, and the hallucination score of failed against successful episodes. Each is a
-:class:`Section`, written the same way to the Markdown and HTML pages."""
+"""The report's tables beyond the main one: perturbation drops (paper Fig. 5), recipes pooled over training
+seeds, the scaling of Genima with training compute and its extrapolation, and the hallucination score of failed
+against successful episodes. Each is a :class:`Section`, written the same way to the Markdown and HTML pages."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import statistics
 from dataclasses import dataclass, field
 from typing import Any
 
-from genima.report.results import PerturbationDrop, Run
+from genima.report.results import PerturbationDrop, Run, SeedPool, task_order
 from genima.report.scaling import ScalingPoint
 
 
@@ -52,6 +52,33 @@ def drop_section(drops: list[PerturbationDrop]) -> Section:
                    "same (newest) checkpoint: a paired comparison. Positive: the perturbation costs success.",
                    [{"agent": d.agent, "perturbation": d.perturbation, "unperturbed": d.unperturbed,
                      "perturbed": d.perturbed, "drop": d.drop, "episodes": d.episodes} for d in drops])
+
+
+def seed_section(pools: list[SeedPool]) -> Section:
+    """Each recipe over its training seeds: the pooled rate per task and on average (95 % Wilson interval of all
+    its episodes), each seed's average and their standard deviation."""
+    tasks = task_order([r for p in pools for r in p.runs])
+    rows, records = [], []
+    for pool in pools:
+        pooled = pool.pooled()
+        per_seed = [r.mean for r in pool.runs]
+        lo, hi = pooled["ci95_pooled"]
+        rows.append([pool.runs[0].agent, pool.group.replace("_", " "), pool.setting,
+                     ", ".join(map(str, pool.seeds)),
+                     *(_pct(pooled["tasks"][t]["success_rate"]) if t in pooled["tasks"] else "–" for t in tasks),
+                     f"**{_pct(pooled['mean_success_rate'])}** ({100 * lo:.0f}-{100 * hi:.0f})",
+                     " / ".join(_pct(v) for v in per_seed), _pct(statistics.stdev(per_seed)),
+                     str(pooled["episodes"])])
+        records.append({"agent": pool.runs[0].agent, "group": pool.group, "setting": pool.setting,
+                        "seeds": pool.seeds, "success": pooled["mean_success_rate"], "ci95": [lo, hi],
+                        "per_seed": per_seed, "episodes": pooled["episodes"],
+                        "tasks": {t: v["success_rate"] for t, v in pooled["tasks"].items()}})
+    return Section("seed_pools", "Over training seeds",
+                   ["agent", "ablation", "setting", "seeds", *tasks, "mean % (95 % CI)", "per seed %",
+                    "std (points)", "episodes"], rows,
+                   "A recipe trained from several seeds (the ablation bars `<setting>-seed-<n>`; in a `*_seed` group "
+                   "the results profile's own setting), every seed's episodes pooled per task; the mean weighs the "
+                   "tasks equally. One training cannot rank two recipes closer than the seeds' spread.", records)
 
 
 def scaling_section(points: list[ScalingPoint], fit: dict[str, Any] | None) -> Section:
