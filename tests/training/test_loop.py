@@ -174,6 +174,17 @@ def test_other_training_code_starts_fresh_and_a_run_recorded_without_a_digest_re
     assert read_json(tmp_path / "run_info.json")["code"] == "another-version"
 
 
+def test_a_longer_run_resumes_under_a_constant_rate_and_starts_afresh_under_cosine_decay(tmp_path: Path) -> None:
+    """Under cosine decay the rate at every step follows ``max_steps``: 6 steps are not 4 steps continued."""
+    for schedule, resumed in (("constant", True), ("cosine", False)):
+        out = tmp_path / schedule
+        config = {"optim": {"lr_schedule": schedule}, "trainer": {"max_steps": 4}}
+        fit(TinyRegressor(), _data(), None, _cfg(4), out, "test", config)
+        result = fit(TinyRegressor(), _data(), None, _cfg(6), out, "test", {**config, "trainer": {"max_steps": 6}})
+        assert result.global_step == 6
+        assert bool(list(out.glob("checkpoints.stale-*"))) is not resumed, schedule
+
+
 def test_resume_ignores_settings_that_do_not_change_what_is_learned() -> None:
     from genima.identity import changes
     from genima.training.loop import RESUMABLE_CHANGES

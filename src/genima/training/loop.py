@@ -19,13 +19,14 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from genima.fileio import read_json, write_text
-from genima.identity import CODE_KEY, check_same_run
+from genima.identity import CODE_KEY, check_same_run, flatten
 from genima.log import get_logger, progress_interval, progress_mode
 from genima.training.callbacks import CPUTimeCallback, MetricsJSONCallback, ProgressLines, RNGStateCallback
 from genima.training.checkpoint_files import remove_leftovers, require_safe
 from genima.training.checkpointing import ArtifactCheckpoint, AtomicCheckpointIO, checkpoint_dir, last_checkpoint
 from genima.training.config import TrainerConfig
 from genima.training.sampling import StepSampler
+from genima.training.schedule import follows_length
 from genima.training.tracking import RUN_INFO, build_loggers, finish_runs, merge_csv_logs, stage_code
 
 log = get_logger(__name__)
@@ -115,16 +116,28 @@ def build_trainer(cfg: TrainerConfig, out_dir: Path, stage: str, run_config: dic
 
 
 #: Keys a resume may change: where and how fast the run goes, how often it saves and logs; not what it learns.
+#: ``trainer.max_steps`` only under a schedule that ignores it (:func:`resumable_changes`).
 RESUMABLE_CHANGES = ("trainer.max_steps", "trainer.resume", "trainer.tracking", "trainer.num_workers",
                      "trainer.devices", "trainer.num_nodes", "trainer.strategy", "trainer.accelerator",
                      "trainer.cpu_threads", "trainer.checkpoint_every_n_steps", "trainer.keep_last_checkpoints",
                      "trainer.log_every_n_steps", "trainer.max_nonfinite_in_a_row", "out_dir")
 
 
+def resumable_changes(run_config: dict[str, Any]) -> tuple[str, ...]:
+    """:data:`RESUMABLE_CHANGES` of ``run_config``'s run: without ``trainer.max_steps`` when one of its
+    learning-rate schedules (a key ``lr_schedule``) follows the run's length, as cosine decay does. A longer run
+    then has another rate at every step after the warm-up, so it starts afresh instead of continuing the shorter
+    run with a stretched decay (docs/decisions.md, "What may change on resume")."""
+    schedules = [v for k, v in flatten(run_config).items() if k.rpartition(".")[2] == "lr_schedule"]
+    if any(follows_length(s) for s in schedules):
+        return tuple(k for k in RESUMABLE_CHANGES if k != "trainer.max_steps")
+    return RESUMABLE_CHANGES
+
+
 def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str,
                        defaults: dict[str, Any] | None = None) -> Path | None:
     """``last.ckpt`` when it was trained with the same config (:mod:`genima.identity`, a resume may change
-    :data:`RESUMABLE_CHANGES`); otherwise the stale checkpoints are moved aside (``checkpoints.stale-N``) so
+    :func:`resumable_changes`); otherwise the stale checkpoints are moved aside (``checkpoints.stale-N``) so
     that a changed experiment (e.g. under ``dvc exp run``) starts fresh."""
     from omegaconf import OmegaConf
 
@@ -139,7 +152,7 @@ def _resume_checkpoint(out_dir: Path, run_config: dict[str, Any], stage: str,
         recorded = read_json(info_path).get(CODE_KEY) if info_path.is_file() else None
         saved, run_config = {**saved, **({CODE_KEY: recorded} if recorded else {})}, {**run_config, CODE_KEY: code}
     same = check_same_run(checkpoint_dir(out_dir), saved, run_config, f"{stage} checkpoints",
-                          free=RESUMABLE_CHANGES, defaults=defaults, policy="keep")
+                          free=resumable_changes(run_config), defaults=defaults, policy="keep")
     return last if same else None
 
 
