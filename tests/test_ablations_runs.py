@@ -126,9 +126,12 @@ def test_ablations_of_two_evaluations_each_run_theirs_from_the_base_of_both(repo
         assert json.loads((repo / f"outputs/results/eval/{agent}/metrics.json").read_text())["x"] == "1"
     assert f"{PIPELINE}:eval@act" in ablations.queue_command(chosen[1])
     monkeypatch.setattr(ablations, "BASE_VALUES", {"x": "1", "y": "1"})
+    (repo / "outputs/results/ablations/y-5").mkdir(parents=True)  # a collection of an older y-5, replaced
+    (repo / "outputs/results/ablations/y-5/eval_info.json").write_text(json.dumps({"agent": "act", "x": "old"}))
     infos = {p.name: json.loads((p / "eval_info.json").read_text()) for p in ablations.collect([])}
     assert {n: (i["agent"], i["x"], i["ablation"]) for n, i in infos.items()} == {
         "x-1": ("genima", "1", "x"), "x-2": ("genima", "2", "x"), "y-1": ("act", "1", "y"), "y-5": ("act", "5", "y")}
+    assert not (repo / "outputs/results/ablations/y-5/act").exists()  # replaced, not fetched inside the old one
 
 
 def test_dvc_queues_an_ablation_whose_keys_the_profile_leaves_at_their_defaults(repo: Path) -> None:

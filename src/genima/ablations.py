@@ -329,11 +329,22 @@ def experiment_revision(name: str) -> str | None:
 
 
 def _fetch(rev: str, evaluation: Path, out: Path) -> str:
-    """``dvc get`` the ``evaluation`` folder of revision ``rev`` into ``out``; the error text, or "" when it
-    worked."""
+    """``dvc get`` the ``evaluation`` folder of revision ``rev`` as ``out``, replacing what a collection before
+    left there; the error text, or "" when it worked. It is fetched beside ``out`` and renamed into place: ``dvc
+    get -o`` into an existing folder puts the fetched one inside it, and an interrupted fetch leaves only the
+    partial copy."""
+    import shutil
+
+    part = out.with_name(out.name + ".part")
+    shutil.rmtree(part, ignore_errors=True)
     proc = subprocess.run([sys.executable, "-m", "dvc", "get", ".", str(evaluation), "--rev", rev,
-                           "-o", str(out), "--force"], capture_output=True, text=True)
-    return "" if proc.returncode == 0 else proc.stderr.strip()[-200:]
+                           "-o", str(part)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        shutil.rmtree(part, ignore_errors=True)
+        return proc.stderr.strip()[-200:]
+    shutil.rmtree(out, ignore_errors=True)
+    part.rename(out)
+    return ""
 
 
 def collect(names: list[str]) -> list[Path]:
