@@ -82,6 +82,15 @@ def _one(group: str, value: Any, *overrides: str, target: str = TARGET) -> Ablat
     return Ablation(group, str(value), tuple(overrides), target)
 
 
+def _seeds_and_length(prefix: str, section: str, target: str) -> tuple[Ablation, ...]:
+    """``<prefix>_seed`` (seeds 1, 2) and ``<prefix>_steps`` (6000 steps from seeds 0, 1, 2) of the training
+    ``section``, measured by ``target``."""
+    return (*(_one(f"{prefix}_seed", s, f"{section}.trainer.seed={s}", target=target) for s in (1, 2)),
+            _one(f"{prefix}_steps", 6000, f"{section}.trainer.max_steps=6000", target=target),
+            *(_one(f"{prefix}_steps", f"6000-seed-{s}", f"{section}.trainer.max_steps=6000",
+                   f"{section}.trainer.seed={s}", target=target) for s in (1, 2)))
+
+
 #: Paper Fig. 4 on our suite. SD vs SDXL is left out: the from-scratch pixel backend has no such choice.
 ABLATIONS: tuple[Ablation, ...] = (
     *(_one("execution_horizon", h, f"eval.execution_horizon={h}") for h in (5, 10)),
@@ -100,20 +109,13 @@ ABLATIONS: tuple[Ablation, ...] = (
     # Beyond the paper: the pixel model trained without the frames where the robot stands still (one image, many
     # targets K steps ahead; docs/decisions.md, "Diffusion agent").
     _one("still_frames", "dropped", "train_diffusion.still_frames.drop=true"),
-    # Beyond the paper: the controller's recipe trained again from other seeds (its weights and batches), the
-    # spread one training leaves, against which the other bars read.
-    *(_one("controller_seed", s, f"train_controller.trainer.seed={s}") for s in (1, 2)),
-    # Beyond the paper: the controller trained twice as long (6000 steps, about 31 CPU minutes: with the pixel
-    # model and its drawings about 100 of Genima's 120), from seed 0 and from two more.
-    _one("controller_steps", 6000, "train_controller.trainer.max_steps=6000"),
-    *(_one("controller_steps", f"6000-seed-{s}", "train_controller.trainer.max_steps=6000",
-           f"train_controller.trainer.seed={s}") for s in (1, 2)),
-    # Beyond the paper: the baseline, ACT on RGB, trained again from the same seeds and for the same lengths, so
-    # that Genima and the baseline compare over equal numbers of trainings.
-    *(_one("act_seed", s, f"train_act_baseline.trainer.seed={s}", target="eval@act") for s in (1, 2)),
-    _one("act_steps", 6000, "train_act_baseline.trainer.max_steps=6000", target="eval@act"),
-    *(_one("act_steps", f"6000-seed-{s}", "train_act_baseline.trainer.max_steps=6000",
-           f"train_act_baseline.trainer.seed={s}", target="eval@act") for s in (1, 2)),
+    # Beyond the paper: Genima's controller and the baseline, ACT on RGB, each trained again from seeds 1 and 2
+    # (the spread one training leaves, against which the other bars read), and twice as long (6000 steps, about
+    # 31 CPU minutes for the controller: with the pixel model and its drawings about 100 of Genima's 120) from
+    # seeds 0, 1 and 2.
+    *(a for prefix, section, target in (("controller", "train_controller", TARGET),
+                                        ("act", "train_act_baseline", "eval@act"))
+      for a in _seeds_and_length(prefix, section, target)),
 )
 
 
