@@ -247,6 +247,35 @@ def test_a_taken_port_is_a_clear_error(served):
         pass
 
 
+def test_a_stop_signal_ends_serving_through_the_event_loop_and_the_old_handler_comes_back():
+    """SIGTERM stops the server from the event loop (a Python-level handler can land in a finaliser and be
+    dropped), serving returns its number, and the process's own handler is in place again afterwards."""
+    import asyncio
+
+    from genima.serve.server import _serve_until_signalled
+
+    before = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, mine := lambda *_: None)
+    try:
+        server, chunks = PolicyServer(EchoAgent, SIZE, port=0), []
+
+        def query_then_signal(url: str) -> None:
+            try:
+                with GenimaClient(url) as client:
+                    chunks.append(client.act(views(), np.zeros(7), 1, goal="open the drawer").chunk)
+            finally:
+                os.kill(os.getpid(), signal.SIGTERM)
+
+        def ready(url: str) -> None:  # called on the event loop: the client queries from a thread of its own
+            threading.Thread(target=query_then_signal, args=(url,), daemon=True).start()
+
+        assert asyncio.run(asyncio.wait_for(_serve_until_signalled(server, ready), 30)) == signal.SIGTERM
+        assert len(chunks) == 1 and chunks[0].shape == (3, 8)  # it served until the signal
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 @pytest.mark.slow
 def test_genima_serve_serves_a_trained_agent_until_stopped(tmp_path):
     """The command: a tiny trained ACT on 127.0.0.1 at a free port; a client's query; SIGTERM stops it."""
@@ -271,8 +300,13 @@ def test_genima_serve_serves_a_trained_agent_until_stopped(tmp_path):
             assert reply.chunk.shape == (4, 8) and np.isfinite(reply.chunk).all()
             with pytest.raises(ServerError, match="expects 48x48"):
                 client.act(np.zeros((4, 64, 64, 3), np.uint8), np.zeros(7), 1)
+        rest: list[str] = []  # read on, so that a full pipe never blocks the server's last lines
+        reader = threading.Thread(target=lambda: rest.extend(proc.stderr), daemon=True)  # type: ignore[arg-type]
+        reader.start()
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+        reader.join(timeout=10)
+        assert any("stopped by signal 15" in line for line in rest), rest
     finally:
         if proc.poll() is None:
             proc.kill()

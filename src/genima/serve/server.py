@@ -18,6 +18,7 @@ import asyncio
 import concurrent.futures
 import contextlib
 import ipaddress
+import signal
 import threading
 import time
 import traceback
@@ -33,6 +34,7 @@ from genima.errors import GenimaError
 from genima.log import get_logger
 from genima.serve.config import DEFAULT_HOST, DEFAULT_PORT, ServeConfig
 from genima.serve.protocol import SCHEMA, VERSION, Message, ProtocolError, decode, encode, error_frame, expect_fields
+from genima.signals import Terminated
 
 log = get_logger("genima.serve")
 
@@ -378,6 +380,34 @@ def run(cfg: ServeConfig) -> int:
                  url, SCHEMA, VERSION, len(VIEW_ORDER), w, h)
 
     with contextlib.suppress(KeyboardInterrupt):
-        asyncio.run(server.serve(ready))
+        signum = asyncio.run(_serve_until_signalled(server, ready))
+        if signum is not None:
+            raise Terminated(signum)
     log.info("stopped")
     return 0
+
+
+async def _serve_until_signalled(server: PolicyServer, ready: Callable[[str], None]) -> int | None:
+    """Serve until SIGTERM or SIGHUP (the signal's number) or :meth:`PolicyServer.stop` (None).
+
+    The event loop's own handler catches the signal: a Python-level one raises wherever the main thread happens to
+    be, and inside a finaliser run by the garbage collector that exception is printed and dropped, leaving the
+    server listening. The handlers the process had before are put back afterwards."""
+    loop = asyncio.get_running_loop()
+    stop_signals = (signal.SIGTERM, signal.SIGHUP)
+    previous = {sig: signal.getsignal(sig) for sig in stop_signals}
+    received: list[int] = []
+
+    def on_signal(sig: int) -> None:
+        received.append(sig)
+        server.stop()
+
+    for sig in stop_signals:
+        loop.add_signal_handler(sig, on_signal, sig)
+    try:
+        await server.serve(ready)
+    finally:
+        for sig, handler in previous.items():
+            loop.remove_signal_handler(sig)
+            signal.signal(sig, handler)
+    return received[0] if received else None
