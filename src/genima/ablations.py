@@ -148,22 +148,20 @@ def _upstream(repo: Any, pipeline: Path, target: str) -> list[Any]:
     return [found, *nx.descendants(repo.index.graph, found)]
 
 
-def tracked_params(root: Path = Path(), target: str = TARGET) -> set[str]:
-    """The params of the results profile that the stages upstream of the evaluation ``target`` (itself
-    included) track, as DVC sees them."""
+def tracked_by_target(ablations: list[Ablation], root: Path = Path()) -> dict[str, set[str]]:
+    """Each evaluation the ``ablations`` target -> the params of the results profile that the stages upstream of
+    it (itself included) track, as DVC sees them (one DVC repository opened for all)."""
     from dvc.repo import Repo
 
-    keys: set[str] = set()
-    for stage in _upstream(Repo(str(root)), PIPELINE, target):
-        for dep in stage.deps:
-            if dep.__class__.__name__ == "ParamsDependency" and Path(dep.def_path) == PROFILE:
-                keys.update(dep.params)
-    return keys
-
-
-def tracked_by_target(ablations: list[Ablation]) -> dict[str, set[str]]:
-    """:func:`tracked_params` of each evaluation the ``ablations`` target."""
-    return {t: tracked_params(target=t) for t in sorted({a.target for a in ablations})}
+    repo = Repo(str(root))
+    tracked: dict[str, set[str]] = {}
+    for target in sorted({a.target for a in ablations}):
+        keys = tracked[target] = set()
+        for stage in _upstream(repo, PIPELINE, target):
+            for dep in stage.deps:
+                if dep.__class__.__name__ == "ParamsDependency" and Path(dep.def_path) == PROFILE:
+                    keys.update(dep.params)
+    return tracked
 
 
 def check(ablation: Ablation, tracked: set[str], profile: Path = PROFILE) -> None:
