@@ -14,6 +14,9 @@ from __future__ import annotations
 import signal
 from typing import Any
 
+#: the signals that stop a genima process cleanly
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
 #: the signal number of the first SIGTERM or SIGHUP received, None before one arrives
 _received: int | None = None
 
@@ -36,7 +39,7 @@ def _handler(signum: int, frame: Any) -> None:
 def install_signal_handlers() -> None:
     """Turn SIGTERM and SIGHUP into :class:`Terminated`, and SIGINT into KeyboardInterrupt even when the process
     inherited it as ignored (a shell's background job, a pytest-xdist worker), where Python would drop it."""
-    for sig in (signal.SIGTERM, signal.SIGHUP):
+    for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
     signal.signal(signal.SIGINT, signal.default_int_handler)
 

@@ -34,7 +34,7 @@ from genima.errors import GenimaError
 from genima.log import get_logger
 from genima.serve.config import DEFAULT_HOST, DEFAULT_PORT, ServeConfig
 from genima.serve.protocol import SCHEMA, VERSION, Message, ProtocolError, decode, encode, error_frame, expect_fields
-from genima.signals import Terminated
+from genima.signals import STOP_SIGNALS, Terminated
 
 log = get_logger("genima.serve")
 
@@ -394,15 +394,14 @@ async def _serve_until_signalled(server: PolicyServer, ready: Callable[[str], No
     be, and inside a finaliser run by the garbage collector that exception is printed and dropped, leaving the
     server listening. The handlers the process had before are put back afterwards."""
     loop = asyncio.get_running_loop()
-    stop_signals = (signal.SIGTERM, signal.SIGHUP)
-    previous = {sig: signal.getsignal(sig) for sig in stop_signals}
+    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     received: list[int] = []
 
     def on_signal(sig: int) -> None:
         received.append(sig)
         server.stop()
 
-    for sig in stop_signals:
+    for sig in STOP_SIGNALS:
         loop.add_signal_handler(sig, on_signal, sig)
     try:
         await server.serve(ready)
