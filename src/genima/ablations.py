@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from genima.constants import VIEW_ORDER
 from genima.errors import GenimaError
 from genima.evaluate.config import AblationsConfig
 from genima.log import get_logger
@@ -78,6 +79,10 @@ class Ablation:
         return (*self.overrides, f"eval.ablation={self.group}", f"eval.ablation_value={self.value}")
 
 
+#: Every view, in the order the controller's config requires (``controller.views``).
+ALL_VIEWS = "[" + ",".join(VIEW_ORDER) + "]"
+
+
 def _one(group: str, value: Any, *overrides: str, target: str = TARGET) -> Ablation:
     return Ablation(group, str(value), tuple(overrides), target)
 
@@ -116,6 +121,11 @@ ABLATIONS: tuple[Ablation, ...] = (
     *(a for prefix, section, target in (("controller", "train_controller", TARGET),
                                         ("act", "train_act_baseline", "eval@act"))
       for a in _seeds_and_length(prefix, section, target)),
+    # Beyond the paper's Fig. 4: Genima's controller on the drawings of all four views, the wrist's included, as
+    # the paper's controller and ACT on RGB see them (the profile's controller sees the three static views:
+    # docs/decisions.md, "Controller"), from seeds 0, 1 and 2.
+    *(_one("controller_views", "all" if s == 0 else f"all-seed-{s}", f"train_controller.controller.views={ALL_VIEWS}",
+           *((f"train_controller.trainer.seed={s}",) if s else ())) for s in (0, 1, 2)),
 )
 
 
@@ -125,7 +135,7 @@ BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
     "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000", "act_seed": "0",
-    "act_steps": "3000"}
+    "act_steps": "3000", "controller_views": "static"}
 
 
 def find(names: list[str]) -> list[Ablation]:
