@@ -81,6 +81,22 @@ def test_the_former_broken_ablations_are_real_now() -> None:
     assert all(not o.startswith("render.episodes_per_task") for a in ABLATIONS for o in a.overrides)
 
 
+def test_the_views_ablation_trains_genimas_controller_on_every_view_with_the_seed_it_names(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from genima.constants import VIEW_ORDER
+    from genima.sections import load_config
+
+    monkeypatch.chdir(ROOT)
+    base = load_config("train_controller", [PROFILE], [])
+    assert "wrist" not in base.controller.views  # the profile's controller: the static views
+    for name, seed in (("controller-views-all", 0), ("controller-views-all-seed-2", 2)):
+        (ablation,) = find([name])
+        overrides = [o.partition(".")[2] for o in ablation.overrides]
+        cfg = load_config("train_controller", [PROFILE], overrides)
+        assert list(cfg.controller.views) == list(VIEW_ORDER) and cfg.trainer.seed == seed
+        assert ablation.target == "eval@genima"
+
+
 def test_every_group_has_its_base_value_and_no_ablation_repeats_it() -> None:
     assert set(BASE_VALUES) == {a.group for a in ABLATIONS}
     assert all(a.value != BASE_VALUES[a.group] for a in ABLATIONS)
