@@ -15,6 +15,9 @@ vars:
   # the pixel model's checkpoints the scaling stages score (kept: every 250th step of train_diffusion)
   - scaling_targets: [step-001000, step-001750, step-002500, step-003500, step-004500]
   - scaling_genima: [step-001750, step-003000]
+  # the pixel model's checkpoints that draw the training observations for a controller of their own (scaling of
+  # the results profile's Genima, whose controller reads its pixel model's drawings)
+  - scaling_drawn: [step-001750, step-003000]
   # the pixel model's steps at the whole 2-CPU-hour budget of a Genima result (with the controller's 3000)
   - full_budget_steps: 6800
 
@@ -262,6 +265,51 @@ stages:
         - ${P}: [eval]
       outs:
         - outputs/results/scaling/genima/${item}: {persist: true}
+
+  # Scaling of the results profile's Genima: the pixel model at an earlier checkpoint draws the training
+  # observations, a controller learns on those drawings, and Genima runs with both (the newest controller
+  # checkpoint, 60 episodes). Drawings and controllers stay out of outputs/results/scaling, which the report reads.
+  scaling_draw:
+    foreach: ${scaling_drawn}
+    do:
+      wdir: ../..
+      cmd: >-
+        genima draw ${O} checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
+        out_dir=outputs/results/scaling_drawn/${item}/targets
+      deps: [outputs/results/targets, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+      params:
+        - ${P}: [draw]
+      outs:
+        - outputs/results/scaling_drawn/${item}/targets: {persist: true}
+
+  scaling_train_drawn:
+    foreach: ${scaling_drawn}
+    do:
+      wdir: ../..
+      cmd: >-
+        genima train controller --config ${P} --section train_controller
+        data=outputs/results/scaling_drawn/${item}/targets out_dir=outputs/results/scaling_drawn/${item}/controller
+      deps: ["outputs/results/scaling_drawn/${item}/targets", src/genima/control, src/genima/training]
+      params:
+        - ${P}: [train_controller, render.K]
+      outs:
+        - outputs/results/scaling_drawn/${item}/controller: {persist: true}
+
+  scaling_genima_drawn:
+    foreach: ${scaling_drawn}
+    do:
+      wdir: ../..
+      cmd: >-
+        genima eval ${O} agent=genima checkpoints=1 videos=0
+        diffusion_checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
+        controller_checkpoint=outputs/results/scaling_drawn/${item}/controller
+        'label=genima (diffusion ${item}, controller on its drawings)' out_dir=outputs/results/scaling/genima_drawn/${item}
+      deps: ["outputs/results/scaling_drawn/${item}/controller", outputs/results/checkpoints/diffusion,
+             src/genima/evaluate, src/genima/agents]
+      params:
+        - ${P}: [eval]
+      outs:
+        - outputs/results/scaling/genima_drawn/${item}: {persist: true}
 
   # Scaling with view resolution at equal compute: the pixel model drawing 128-px views (unshuffle 8: the same
   # 32 x 32 token grid, the same steps and about the same CPU minutes as the 64-px model's), its drawings
