@@ -40,7 +40,7 @@ def _micro_repo(tmp: Path) -> Path:
     for name in ("eval_perturbed_genima", "eval_perturbed_act"):  # one Fig. 5 category is enough here
         stages["stages"][name]["foreach"] = ["lighting"]
     micro_vars = {"fig5_episodes": 1, "scaling_targets": ["step-000003"], "scaling_genima": ["step-000002"],
-                  "full_budget_steps": 4}
+                  "scaling_drawn": ["step-000002"], "full_budget_steps": 4}
     stages["vars"] = [{k: micro_vars.get(k, x) for k, x in v.items()} for v in stages["vars"]]
     (repo / "pipelines/results/dvc.yaml").write_text(yaml.safe_dump(stages, sort_keys=False))
     for cmd in (["git", "init", "-q"], ["git", "config", "user.email", "t@t"], ["git", "config", "user.name", "t"],
@@ -79,3 +79,6 @@ def test_the_results_pipeline_makes_table1_fig5_and_the_report(tmp_path: Path) -
     scaled = json.loads((results / "scaling" / "targets" / "step-000003" / "target_accuracy.json").read_text())
     assert scaled["fit_error_mm"]["gripper"]["median"] is not None
     assert json.loads((results / "checkpoints" / "diffusion" / "cpu_time.json").read_text())["3"] > 0
+    drawn = json.loads((results / "scaling" / "genima_drawn" / "step-000002" / "eval_info.json").read_text())
+    assert drawn["errors"] == 0 and drawn["config"]["diffusion_checkpoint"].endswith("checkpoints/step-000002")
+    assert drawn["config"]["controller_checkpoint"] == "outputs/results/scaling_drawn/step-000002/controller"
