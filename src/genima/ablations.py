@@ -87,13 +87,18 @@ def _one(group: str, value: Any, *overrides: str, target: str = TARGET) -> Ablat
     return Ablation(group, str(value), tuple(overrides), target)
 
 
+def _over_seeds(group: str, value: Any, section: str, *overrides: str, target: str = TARGET) -> tuple[Ablation, ...]:
+    """``overrides`` trained from seeds 0, 1 and 2 of the training ``section``: the bars ``<value>`` (the
+    profile's seed, 0) and ``<value>-seed-1``, ``<value>-seed-2``."""
+    return tuple(_one(group, value if s == 0 else f"{value}-seed-{s}", *overrides,
+                      *((f"{section}.trainer.seed={s}",) if s else ()), target=target) for s in (0, 1, 2))
+
+
 def _seeds_and_length(prefix: str, section: str, target: str) -> tuple[Ablation, ...]:
     """``<prefix>_seed`` (seeds 1, 2) and ``<prefix>_steps`` (6000 steps from seeds 0, 1, 2) of the training
     ``section``, measured by ``target``."""
     return (*(_one(f"{prefix}_seed", s, f"{section}.trainer.seed={s}", target=target) for s in (1, 2)),
-            _one(f"{prefix}_steps", 6000, f"{section}.trainer.max_steps=6000", target=target),
-            *(_one(f"{prefix}_steps", f"6000-seed-{s}", f"{section}.trainer.max_steps=6000",
-                   f"{section}.trainer.seed={s}", target=target) for s in (1, 2)))
+            *_over_seeds(f"{prefix}_steps", 6000, section, f"{section}.trainer.max_steps=6000", target=target))
 
 
 #: Paper Fig. 4 on our suite. SD vs SDXL is left out: the from-scratch pixel backend has no such choice.
@@ -124,8 +129,7 @@ ABLATIONS: tuple[Ablation, ...] = (
     # Beyond the paper's Fig. 4: Genima's controller on the drawings of all four views, the wrist's included, as
     # the paper's controller and ACT on RGB see them (the profile's controller sees the three static views:
     # docs/decisions.md, "Controller"), from seeds 0, 1 and 2.
-    *(_one("controller_views", "all" if s == 0 else f"all-seed-{s}", f"train_controller.controller.views={ALL_VIEWS}",
-           *((f"train_controller.trainer.seed={s}",) if s else ())) for s in (0, 1, 2)),
+    *_over_seeds("controller_views", "all", "train_controller", f"train_controller.controller.views={ALL_VIEWS}"),
 )
 
 
