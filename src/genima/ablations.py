@@ -130,6 +130,11 @@ ABLATIONS: tuple[Ablation, ...] = (
     # the paper's controller and ACT on RGB see them (the profile's controller sees the three static views:
     # docs/decisions.md, "Controller"), from seeds 0, 1 and 2.
     *_over_seeds("controller_views", "all", "train_controller", f"train_controller.controller.views={ALL_VIEWS}"),
+    # Beyond the paper: the pixel model trained 6000 steps instead of 4500 (about 90 CPU minutes; with its
+    # drawings and the controller about 115 of Genima's 120), continuing the base's run (its learning rate is
+    # constant, so a longer run resumes the shorter one), then its drawings and a controller on them from seeds
+    # 0, 1 and 2.
+    *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000"),
 )
 
 
@@ -139,7 +144,7 @@ BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
     "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000", "act_seed": "0",
-    "act_steps": "3000", "controller_views": "static"}
+    "act_steps": "3000", "controller_views": "static", "pixel_steps": "4500"}
 
 
 def find(names: list[str]) -> list[Ablation]:
