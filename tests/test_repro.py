@@ -85,6 +85,15 @@ def test_independent_stages_run_side_by_side_and_record_an_experiment(project: P
     assert [s.name for s in plan(project / "dvc.yaml", ["c"])] == ["a", "c"]
 
 
+def test_without_a_name_the_stages_are_recorded_in_the_lock_and_no_experiment(project: Path) -> None:
+    run(ReproConfig(pipeline="dvc.yaml", targets=["c"], jobs=2, logs="logs"))
+    lock = (project / "dvc.lock").read_text()
+    assert all(f"  {s}:" in lock for s in "abc"), lock
+    refs = subprocess.run(["git", "for-each-ref", "refs/exps"], capture_output=True, text=True, check=True).stdout
+    assert not refs.strip(), "an experiment was saved without a name"
+    assert plan(project / "dvc.yaml", ["c"]) == []  # recorded: nothing is out of date
+
+
 def test_one_job_runs_stages_one_after_another(project: Path) -> None:
     run_stages(plan(project / "dvc.yaml", ["a", "b"]), 1, project / "logs")
     (a0, a1), (b0, b1) = _ran(project / "a.json"), _ran(project / "b.json")

@@ -1,4 +1,5 @@
-"""``genima repro``: a DVC pipeline's stages, several at a time, then recorded as one named experiment.
+"""``genima repro``: a DVC pipeline's stages, several at a time, then recorded in ``dvc.lock`` (as one named
+experiment when a name is given).
 
 DVC runs the stages of ``dvc repro`` and ``dvc exp run`` one after another. On a machine of few cores that wastes
 most of it: the one-thread trainings of the results pipeline leave a core idle, and Genima's, the oracle's and the
@@ -7,6 +8,8 @@ downstream of them) as their dependencies allow, ``jobs`` at a time, with the co
 order the targets are given, then records the result as experiment ``NAME``: ``dvc exp save -n NAME STAGES``
 stores the stages' outputs in DVC's cache and their hashes in ``dvc.lock``, and saves the workspace as that
 experiment (``dvc exp show`` lists it with its params and metrics, ``dvc exp apply NAME`` brings it back).
+Without a name the stages are recorded as ``dvc repro`` records them: ``dvc commit`` caches their outputs and
+writes their ``dvc.lock`` entries, and no experiment is saved.
 
 Why not ``dvc exp run``: besides running one stage at a time, it first checks out the outputs ``dvc.lock``
 records and deletes those it has no record of, so a stage interrupted under it starts over (docs/decisions.md).
@@ -57,7 +60,7 @@ class ReproConfig:
     pipeline: str = "dvc.yaml"
     targets: list[str] = field(default_factory=list)  # stage names, most wanted first; empty: every stage
     jobs: int = 2
-    name: str = ""  # the experiment's name (`dvc exp run -n`); empty: run the stages, record nothing
+    name: str = ""  # the experiment's name (`dvc exp run -n`); empty: record the stages in dvc.lock only
     logs: str = "outputs/repro_logs"
     dry_run: bool = False  # print the schedule's stages and commands, run nothing
 
@@ -218,10 +221,14 @@ def _clock(started: float) -> str:
     return f"{minutes // 60:d}:{minutes % 60:02d}:{seconds:02d}"
 
 
-def record_command(pipeline: Path, stages: list[str], name: str) -> list[str]:
+def record_command(pipeline: Path, stages: list[str], name: str = "") -> list[str]:
     """``dvc exp save``, which caches ``stages``' outputs, writes their ``dvc.lock`` entries and saves the workspace
-    as experiment ``name`` (replacing an earlier one of that name)."""
-    return [sys.executable, "-m", "dvc", "exp", "save", "--force", "-n", name, *(f"{pipeline}:{s}" for s in stages)]
+    as experiment ``name`` (replacing an earlier one of that name); without ``name``, ``dvc commit``, which does
+    the first two only."""
+    addresses = [f"{pipeline}:{s}" for s in stages]
+    if not name:
+        return [sys.executable, "-m", "dvc", "commit", "--force", *addresses]
+    return [sys.executable, "-m", "dvc", "exp", "save", "--force", "-n", name, *addresses]
 
 
 def run(cfg: ReproConfig) -> int:
@@ -237,10 +244,13 @@ def run(cfg: ReproConfig) -> int:
         return 0
     log.info(f"{len(stages)} stage(s) to run, {cfg.jobs} at a time; outputs in {cfg.logs}/")
     run_stages(stages, cfg.jobs, Path(cfg.logs), cfg.name)
-    if cfg.name:
-        cmd = record_command(pipeline, [s.name for s in stages] or cfg.targets, cfg.name)
-        log.info(f"recording: {shlex.join(cmd[2:])}")
-        if subprocess.run(cmd).returncode != 0:
-            raise ReproError(f"recording experiment {cfg.name!r} failed: {shlex.join(cmd[2:])}")
-        log.info(f"recorded experiment {cfg.name!r}: `dvc exp show` lists it")
+    if not stages and not cfg.name:
+        log.info("every stage is up to date; nothing to record")
+        return 0
+    cmd = record_command(pipeline, [s.name for s in stages] or cfg.targets, cfg.name)
+    log.info(f"recording: {shlex.join(cmd[2:])}")
+    what = f"experiment {cfg.name!r}" if cfg.name else f"the stages in {pipeline.with_suffix('.lock')}"
+    if subprocess.run(cmd).returncode != 0:
+        raise ReproError(f"recording {what} failed: {shlex.join(cmd[2:])}")
+    log.info(f"recorded {what}" + (": `dvc exp show` lists it" if cfg.name else ""))
     return 0
