@@ -236,7 +236,8 @@ stages:
         - outputs/results/eval/spatial-${key}: {persist: true}
 
   # Scaling: the drawings' accuracy (px, and mm after the kinematic fit) and Genima's success against the pixel
-  # model's training compute (its checkpoints' CPU minutes, checkpoints/diffusion/cpu_time.json).
+  # model's training compute (its checkpoints' CPU minutes, checkpoints/diffusion/cpu_time.json). Each stage
+  # depends on the one checkpoint it reads, so a longer training of the pixel model leaves them up to date.
   scaling_targets:
     foreach: ${scaling_targets}
     do:
@@ -244,8 +245,8 @@ stages:
       cmd: >-
         genima eval targets --config ${P} checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
         out_dir=outputs/results/scaling/targets/${item}
-      deps: [outputs/results/targets_val, outputs/results/demos/val, outputs/results/checkpoints/diffusion,
-             src/genima/diffusion]
+      deps: [outputs/results/targets_val, outputs/results/demos/val,
+             "outputs/results/checkpoints/diffusion/checkpoints/${item}", src/genima/diffusion]
       params:
         - ${P}: [eval_targets]
       outs:
@@ -259,8 +260,8 @@ stages:
         genima eval ${O} agent=genima checkpoints=1 videos=0
         diffusion_checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
         'label=genima (diffusion ${item})' out_dir=outputs/results/scaling/genima/${item}
-      deps: [outputs/results/checkpoints/controller, outputs/results/checkpoints/diffusion, src/genima/evaluate,
-             src/genima/agents]
+      deps: [outputs/results/checkpoints/controller, "outputs/results/checkpoints/diffusion/checkpoints/${item}",
+             src/genima/evaluate, src/genima/agents]
       params:
         - ${P}: [eval]
       outs:
@@ -276,7 +277,8 @@ stages:
       cmd: >-
         genima draw ${O} checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
         out_dir=outputs/results/scaling_drawn/${item}/targets
-      deps: [outputs/results/targets, outputs/results/checkpoints/diffusion, src/genima/diffusion]
+      deps: [outputs/results/targets, "outputs/results/checkpoints/diffusion/checkpoints/${item}",
+             src/genima/diffusion]
       params:
         - ${P}: [draw]
       outs:
@@ -304,8 +306,8 @@ stages:
         diffusion_checkpoint=outputs/results/checkpoints/diffusion/checkpoints/${item}
         controller_checkpoint=outputs/results/scaling_drawn/${item}/controller
         'label=genima (diffusion ${item}, controller on its drawings)' out_dir=outputs/results/scaling/genima_drawn/${item}
-      deps: ["outputs/results/scaling_drawn/${item}/controller", outputs/results/checkpoints/diffusion,
-             src/genima/evaluate, src/genima/agents]
+      deps: ["outputs/results/scaling_drawn/${item}/controller",
+             "outputs/results/checkpoints/diffusion/checkpoints/${item}", src/genima/evaluate, src/genima/agents]
       params:
         - ${P}: [eval]
       outs:
