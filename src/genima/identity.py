@@ -63,6 +63,9 @@ def source_digest(*packages: str) -> str:
 
 #: The key under which an identity holds :func:`code_identity`.
 CODE_KEY = "code"
+#: The key of a training's recorded config under which it keeps its data's identity
+#: (:meth:`genima.data.store.EpisodeStore.identity`): a resume onto other data starts afresh instead.
+DATA_IDENTITY_KEY = "data_identity"
 
 
 def code_identity(command: str) -> str:

@@ -11,12 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from genima.cli import main
 from genima.control.config import TrainControllerConfig
 from genima.control.normalize import compute_stats
 from genima.control.policy import Controller
 from genima.control.train import run
+from genima.data.store import EpisodeStore
 from genima.training import TrainerConfig
 from genima.training.config import TrackingConfig
 
@@ -117,6 +119,31 @@ def test_same_seed_same_weights_and_a_resumed_run_equals_an_uninterrupted_one(tm
     straight = train("straight", 9)
     train("resumed", 6)
     assert same(train("resumed", 9), straight)
+
+
+def test_a_longer_run_on_other_data_starts_afresh_instead_of_resuming(tmp_path):
+    """The same config and data path, but the data redrawn (other metadata): the checkpoints of the first data
+    are moved aside and the controller trains from step 0 on the new data; on the same data it resumes."""
+    data = tmp_path / "targets"
+
+    def train(steps: int) -> int:
+        cfg = TrainControllerConfig(data=str(data), out_dir=str(tmp_path / "ckpt"), val_fraction=0.0,
+                                    controller=tiny_controller_config("act"), trainer=_trainer(steps))
+        cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = 4, 100  # only the step budget changes
+        assert run(cfg) == 0
+        return len(list((tmp_path / "ckpt" / "logs").glob("version_*")))
+
+    store = make_controller_store(data / "controller", episodes=1, steps=6)
+    assert train(2) == 1
+    assert train(3) == 2  # the same data: resumed from step 2, a second log version beside the first
+    store.update_extra(drawn={"diffusion": "another checkpoint"})  # what `genima draw` records of its drawings
+    train(4)
+    ckpt = tmp_path / "ckpt"
+    assert [p.name for p in ckpt.glob("checkpoints.stale-*")] == ["checkpoints.stale-0"]
+    assert {p.name for p in (ckpt / "checkpoints.stale-0").glob("step-*.ckpt")} == {"step-000002.ckpt",
+                                                                                   "step-000003.ckpt"}
+    assert {p.name for p in (ckpt / "checkpoints").glob("step-*.ckpt")} == {"step-000004.ckpt"}
+    assert yaml.safe_load((ckpt / "config.yaml").read_text())["data_identity"] == EpisodeStore(store.root).identity()
 
 
 def test_missing_input_store_names_the_path_and_what_exists(tmp_path, capsys):

@@ -70,6 +70,17 @@ def test_append_to_existing_dataset(tmp_path: Path) -> None:
         EpisodeStore.create(tmp_path, DatasetInfo(kind="demos", fps=20, image_size=64))
 
 
+def test_identity_follows_the_metadata_and_the_episodes_not_the_folder(tmp_path: Path) -> None:
+    a, b = make_demos(tmp_path / "a", episodes=2), make_demos(tmp_path / "b", episodes=2)
+    assert a.identity() == b.identity()  # the same episodes made the same way, elsewhere
+    first = a.identity()
+    a.write_episode(EpisodeKey("open_drawer", 2), make_episode(seed=2))
+    assert a.identity() != first  # another episode
+    b.update_extra(drawn={"diffusion": "another checkpoint"})
+    assert b.identity() not in (first, a.identity())  # made another way
+    assert EpisodeStore(b.root).identity() == b.identity()  # read back from disk
+
+
 def test_unknown_schema_version_is_refused_with_advice(tmp_path: Path) -> None:
     make_demos(tmp_path, episodes=1)
     info = json.loads((tmp_path / "dataset.json").read_text())

@@ -9,6 +9,7 @@ chunk let ``genima data validate`` find corrupted bytes, and a truncated file fa
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -239,6 +240,13 @@ class EpisodeStore:
 
     def tasks(self) -> list[str]:
         return sorted({k.task for k in self.keys()})
+
+    def identity(self) -> str:
+        """SHA-256 (16 hex digits) of the metadata and the episode list. The metadata records what made the
+        episodes (the render's and the demonstrations' settings and code, the checkpoint that drew them), so a
+        training records this beside its checkpoints and starts afresh, instead of resuming, on other data."""
+        text = json.dumps({"info": self.info.to_dict(), "episodes": [str(k) for k in self.keys()]}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def __len__(self) -> int:
         return len(self.keys())
