@@ -13,7 +13,9 @@ cd "$(dirname "$0")/../.."
 NAMES="[$(IFS=,; echo "$*")]"
 if [[ "${JOBS:-1}" -gt 1 ]]; then
   genima ablations queue "names=$NAMES"
-  dvc queue start --jobs "$JOBS"
+  # each stage of a queued experiment imports genima from its own copy's src/, not the workspace's editable
+  # install: code edited in the workspace while the queue runs does not leak into the experiments
+  PYTHONPATH=src dvc queue start --jobs "$JOBS"
   echo "follow with: dvc queue status; then genima ablations collect"
 else
   genima ablations run "names=$NAMES"

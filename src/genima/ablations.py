@@ -12,8 +12,10 @@ or a key that no stage upstream of the ablation's evaluation tracks is refused b
   interrupted run resumes where it stopped: finished ablations (their experiment exists) are skipped, and the one
   whose overrides the workspace holds continues inside the stage it stopped in (every stage resumes). ``dvc exp
   run`` would restart that stage: it first checks out the outputs ``dvc.lock`` records (docs/decisions.md).
-* ``genima ablations queue`` queues them instead (``dvc queue start --jobs 2`` runs two at a time, each in a
-  temporary copy checked out from the committed base); an interrupted queued experiment starts over.
+* ``genima ablations queue`` queues them instead (``PYTHONPATH=src dvc queue start --jobs 2`` runs two at a
+  time, each in a temporary copy checked out from the committed base); an interrupted queued experiment starts
+  over. ``PYTHONPATH=src`` makes each stage import genima from its copy's ``src/``: the editable install points
+  at the workspace, whose code may have changed since the experiment was queued.
 
 ``genima ablations collect`` fetches each finished experiment's evaluation folder with ``dvc get`` into
 ``outputs/results/ablations/<name>`` for ``genima report`` (the Fig. 4 chart, a panel per group).
@@ -414,7 +416,7 @@ def run_run(cfg: AblationsConfig) -> int:
 def run_queue(cfg: AblationsConfig) -> int:
     queue(cfg.names, cfg.dry_run)
     if not cfg.dry_run:
-        print("queued; run them with `dvc queue start --jobs 2`, follow with `dvc queue status`, then "
+        print("queued; run them with `PYTHONPATH=src dvc queue start --jobs 2`, follow with `dvc queue status`, then "
               "`genima ablations collect`")
     return 0
 
