@@ -63,6 +63,24 @@ def test_resume_continues_from_last_checkpoint(trained: Path, pairs_root: Path, 
 
 
 @pytest.mark.slow
+def test_a_longer_run_on_other_data_starts_afresh(pairs_root: Path, tmp_path: Path) -> None:
+    """The same config and data path, but the render's episodes changed: the checkpoints are moved aside and
+    the model trains from step 0, instead of resuming the one trained on the old data."""
+    import shutil
+
+    data, out = tmp_path / "render", tmp_path / "run"
+    shutil.copytree(pairs_root, data)
+    assert train(data, out, "trainer.max_steps=4") == 0
+    EpisodeStore(data / "diffusion").update_extra(render={"seed": 1})  # rendered again, another way
+    assert train(data, out, "trainer.max_steps=6") == 0
+    assert {p.name for p in (out / "checkpoints.stale-0").glob("step-*.ckpt")} == {"step-000002.ckpt",
+                                                                                   "step-000004.ckpt"}
+    assert {p.name for p in (out / "checkpoints").glob("step-*.ckpt")} == {"step-000002.ckpt", "step-000004.ckpt",
+                                                                            "step-000006.ckpt"}
+    assert torch.load(out / "checkpoints" / "step-000002.ckpt", weights_only=True)["global_step"] == 2
+
+
+@pytest.mark.slow
 def test_same_seed_same_weights_and_a_resumed_run_equals_an_uninterrupted_one(pairs_root: Path, tmp_path: Path) -> None:
     """Bit for bit on CPU: the module is built after seeding, and a resumed run continues the same streams."""
     def weights(out: Path, *extra: str) -> dict[str, torch.Tensor]:
