@@ -133,9 +133,9 @@ ABLATIONS: tuple[Ablation, ...] = (
     # docs/decisions.md, "Controller"), from seeds 0, 1 and 2.
     *_over_seeds("controller_views", "all", "train_controller", f"train_controller.controller.views={ALL_VIEWS}"),
     # Beyond the paper: the pixel model trained 6000 steps instead of 4500 (about 90 CPU minutes; with its
-    # drawings and the controller about 115 of Genima's 120), continuing the base's run (its learning rate is
-    # constant, so a longer run resumes the shorter one), then its drawings and a controller on them from seeds
-    # 0, 1 and 2.
+    # drawings and the controller about 115 of Genima's 120), then its drawings and a controller on them from
+    # seeds 0, 1 and 2. Its learning rate is constant, so the run continues the base's pixel model where that
+    # was trained by the same code on the same data, and trains afresh otherwise.
     *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000"),
 )
 
