@@ -221,7 +221,7 @@ def _clock(started: float) -> str:
     return f"{minutes // 60:d}:{minutes % 60:02d}:{seconds:02d}"
 
 
-def record_command(pipeline: Path, stages: list[str], name: str = "") -> list[str]:
+def record_command(pipeline: Path, stages: list[str], name: str) -> list[str]:
     """``dvc exp save``, which caches ``stages``' outputs, writes their ``dvc.lock`` entries and saves the workspace
     as experiment ``name`` (replacing an earlier one of that name); without ``name``, ``dvc commit``, which does
     the first two only."""

@@ -23,7 +23,6 @@ from genima.control.module import ControllerModule
 from genima.control.normalize import compute_stats
 from genima.data.language import build_language_encoder
 from genima.data.schema import EpisodeKey, SchemaError
-from genima.identity import DATA_IDENTITY_KEY
 from genima.log import get_logger
 from genima.seeding import rng
 
@@ -79,9 +78,8 @@ def run(cfg: TrainControllerConfig) -> int:
 
     run_cfg = copy.deepcopy(cfg)
     run_cfg.controller = c
-    run_config = {**to_dict(run_cfg), DATA_IDENTITY_KEY: store.identity()}  # other data: no resume
     result = fit(build_module, train_set, val_set, cfg.trainer, cfg.out_dir, stage="controller",
-                 run_config=run_config, run_defaults=to_dict(type(cfg)()))
+                 run_config=to_dict(run_cfg), data_identity=store.identity(), run_defaults=to_dict(type(cfg)()))
     loss = result.metrics.get("train/loss", float("nan"))
     log.info(f"train controller: step {result.global_step}, train/loss {loss:.4g}; checkpoint "
              f"{result.last_checkpoint} (load with genima.control.policy.Controller.load('{cfg.out_dir}'))")

@@ -19,7 +19,6 @@ from genima.diffusion.data import (
     spread_frames,
 )
 from genima.diffusion.module import DiffusionModule
-from genima.identity import DATA_IDENTITY_KEY
 from genima.log import get_logger
 from genima.training import fit
 
@@ -62,9 +61,9 @@ def run(cfg: TrainDiffusionConfig) -> int:
     build_module, train_set, val_set = build(cfg)
     log.info(f"train diffusion: backend {cfg.diffusion.backend}, target {cfg.diffusion.target}, "
              f"{len(train_set)} training frames, {len(val_set) if val_set else 0} held-out frames for validation")
-    run_config = {**to_dict(cfg), DATA_IDENTITY_KEY: train_set.store.identity()}  # other data: no resume
     result = fit(build_module, train_set, val_set, cfg.trainer, Path(cfg.out_dir), stage="diffusion",
-                 run_config=run_config, run_defaults=to_dict(type(cfg)()))
+                 run_config=to_dict(cfg), data_identity=train_set.store.identity(),
+                 run_defaults=to_dict(type(cfg)()))
     log.info(f"train diffusion: step {result.global_step}, checkpoint {result.last_checkpoint}, "
              f"metrics in {Path(cfg.out_dir) / 'metrics.json'}")
     return 0

@@ -19,7 +19,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from genima.fileio import read_json, write_text
-from genima.identity import CODE_KEY, check_same_run, flatten
+from genima.identity import CODE_KEY, DATA_IDENTITY_KEY, check_same_run, flatten
 from genima.log import get_logger, progress_interval, progress_mode
 from genima.training.callbacks import CPUTimeCallback, MetricsJSONCallback, ProgressLines, RNGStateCallback
 from genima.training.checkpoint_files import remove_leftovers, require_safe
@@ -171,12 +171,15 @@ def recorded_config(run_config: dict[str, Any]) -> dict[str, Any]:
 
 def fit(module: L.LightningModule | Callable[[], L.LightningModule], train_set: Dataset, val_set: Dataset | None,
         cfg: TrainerConfig, out_dir: str | Path, stage: str, run_config: dict[str, Any], collate_fn: Any = None,
-        extra_callbacks: list[Any] | None = None, run_defaults: dict[str, Any] | None = None) -> FitResult:
+        extra_callbacks: list[Any] | None = None, run_defaults: dict[str, Any] | None = None,
+        data_identity: str | None = None) -> FitResult:
     """Train for ``cfg.max_steps`` optimizer steps, resuming from ``out_dir`` when possible.
 
     ``module``: a function that builds the LightningModule, called after seeding so that two runs with the same
     ``trainer.seed`` start from the same weights; or a module whose weights are set already. ``run_defaults``:
-    the defaults of ``run_config``'s schema, see :func:`genima.identity.changes`.
+    the defaults of ``run_config``'s schema, see :func:`genima.identity.changes`. ``data_identity``: the training
+    data's (:meth:`genima.data.store.EpisodeStore.identity`), recorded with ``run_config`` so that a run on other
+    data at the same path starts afresh instead of resuming (None: data without one, as a test's tensors).
     """
     from lightning.pytorch.utilities import rank_zero_only
     from omegaconf import OmegaConf
@@ -190,7 +193,8 @@ def fit(module: L.LightningModule | Callable[[], L.LightningModule], train_set: 
         torch.set_num_threads(cfg.cpu_threads)
     if not isinstance(module, L.LightningModule):
         module = module()
-    run_config = recorded_config(run_config)
+    run_config = recorded_config(run_config if data_identity is None
+                                 else {**run_config, DATA_IDENTITY_KEY: data_identity})
     run_defaults = recorded_config(run_defaults) if run_defaults is not None else None
     resume = _resume_checkpoint(out_dir, run_config, stage, run_defaults) if cfg.resume else None
     if resume is not None:
