@@ -89,8 +89,9 @@ stages:
     wdir: ../..
     cmd: >-
       genima train controller --config ${P} --section train_controller data=outputs/results/targets_drawn
-      out_dir=outputs/results/checkpoints/controller_drawn
-    deps: [outputs/results/targets_drawn, src/genima/control, src/genima/training]
+      raw_data=outputs/results/targets out_dir=outputs/results/checkpoints/controller_drawn
+    deps: [outputs/results/targets_drawn, outputs/results/targets/controller_rgb, src/genima/control,
+           src/genima/training]
     params:
       - ${P}: [train_controller, render.K]
     outs:

@@ -137,6 +137,11 @@ ABLATIONS: tuple[Ablation, ...] = (
     # seeds 0, 1 and 2. Its learning rate is constant, so the run continues the base's pixel model where that
     # was trained by the same code on the same data, and trains afresh otherwise.
     *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000"),
+    # Beyond the paper: Genima's controller on the drawings of the static views and the wrist camera's raw
+    # observation, the close-up that ACT on RGB sees and the pixel model draws as a smear (docs/decisions.md,
+    # "Raw views beside the drawings"), from seeds 0, 1 and 2.
+    *_over_seeds("controller_raw_views", "wrist", "train_controller",
+                 "train_controller.controller.raw_views=[wrist]"),
 )
 
 
@@ -146,7 +151,8 @@ BASE_VALUES: dict[str, str] = {
     "execution_horizon": "20", "diffusion_steps": "1", "chunk_k": "20", "stripes": "on", "context": "targets",
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
     "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000", "act_seed": "0",
-    "act_steps": "3000", "controller_views": "static", "pixel_steps": "4500"}
+    "act_steps": "3000", "controller_views": "static", "pixel_steps": "4500",
+    "controller_raw_views": "none"}
 
 
 def find(names: list[str]) -> list[Ablation]:

@@ -133,6 +133,28 @@ def test_genima_agent_draws_then_controls(pixel_diffusion, sphere_controller, en
     assert info["diffusion_backend"] == "pixel" and info["diffusion_target"] == "spheres"
 
 
+@pytest.mark.slow
+def test_genima_agent_passes_the_observation_to_a_controller_with_raw_views(pixel_diffusion, tmp_path, env):
+    from control.helpers import train_tiny_controller
+    from genima.targets.tiling import resize_views
+
+    controller = train_tiny_controller(tmp_path, views=["front", "right_shoulder", "left_shoulder"],
+                                       raw_views=["wrist"])
+    agent = build_agent(EvalConfig(agent="genima"), checkpoint_sets(pixel_diffusion, controller, 1)[0])
+    seen, predict = [], agent.controller.predict
+
+    def spy(views, joints, gripper, goal, observation=None):
+        seen.append(observation)
+        return predict(views, joints, gripper, goal, observation=observation)
+
+    agent.controller.predict = spy
+    observation = env.reset(1_000_000)
+    agent.reset(observation.goal)
+    chunk = agent.act(observation)
+    assert chunk.shape == (4, 8) and agent.describe()["raw_views"] == ["wrist"]
+    np.testing.assert_array_equal(seen[0], resize_views(observation.views, 32))
+
+
 def test_refit_agent_feeds_the_controller_exact_spheres_of_the_configuration_fitted_to_the_drawing(
         pixel_diffusion, sphere_controller, env):
     from genima.agents.controlled import RefitTargetsAgent, sphere_views

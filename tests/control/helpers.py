@@ -68,20 +68,24 @@ def tiny_batch(store: EpisodeStore, cfg: ControllerConfig, lang_dim: int = 32, n
 
 
 def train_tiny_controller(root: Path, inputs: str = "genima", folder: str = "controller",
-                          views: list[str] | None = None, steps: int = 2, data: Path | None = None) -> Path:
+                          views: list[str] | None = None, steps: int = 2, data: Path | None = None,
+                          raw_views: list[str] | None = None) -> Path:
     """A real `genima train controller` run (``steps`` steps) of a tiny ACT on a tiny store of the given inputs
-    (and ``controller.views``), or on the render outputs in ``data``; returns its out_dir. Called again with
-    more steps, it resumes."""
+    (and ``controller.views``, ``controller.raw_views`` from a raw store beside it), or on the render outputs in
+    ``data``; returns its out_dir. Called again with more steps, it resumes."""
     from genima.control.config import TrainControllerConfig
     from genima.control.train import run as train
 
     if data is None and not (root / "targets" / folder / "dataset.json").is_file():
         make_controller_store(root / "targets" / folder, episodes=2, steps=8, size=32)
+    if raw_views and not (root / "targets" / "controller_rgb" / "dataset.json").is_file():
+        make_controller_store(root / "targets" / "controller_rgb", episodes=2, steps=8, size=32, seed=1)
     cfg = TrainControllerConfig(data=str(data or root / "targets"), out_dir=str(root / f"ckpt_{inputs}"),
                                 controller=tiny_controller_config(chunk_size=4))
     cfg.controller.inputs = inputs
     if views is not None:
         cfg.controller.views = list(views)
+    cfg.controller.raw_views = list(raw_views or [])
     cfg.trainer.max_steps, cfg.trainer.batch_size, cfg.trainer.val_every_n_steps = steps, 4, 1000
     cfg.trainer.checkpoint_every_n_steps, cfg.trainer.tracking.wandb, cfg.trainer.tracking.local = 1, "disabled", "none"
     train(cfg)

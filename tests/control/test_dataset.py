@@ -74,3 +74,27 @@ def test_mixed_view_sizes_are_refused(tmp_path):
     store.write(EpisodeKey("open_drawer", 7), meta, arrays)
     with pytest.raises(SchemaError, match="open_drawer/000007: views of shape"):
         ControllerDataset(store.root, store.keys(), 4, _embeddings())
+
+
+def test_raw_views_follow_the_views_and_come_from_the_raw_store(tmp_path):
+    drawn = make_controller_store(tmp_path / "drawn", seed=0)
+    raw = make_controller_store(tmp_path / "raw", seed=1)
+    ds = ControllerDataset(drawn.root, drawn.keys(), 4, _embeddings(), views=[1, 2, 3], raw_root=raw.root,
+                           raw_views=[0])
+    assert ds.num_views == 4
+    key = drawn.keys()[1]
+    item = ds[10 + 3]  # episode 1, step 3
+    views = np.concatenate([drawn.read(key)[1]["views"][3][[1, 2, 3]], raw.read(key)[1]["views"][3][[0]]])
+    np.testing.assert_allclose(item["views"].numpy(), views.transpose(0, 3, 1, 2) / 255.0, atol=1e-7)
+    np.testing.assert_array_equal(item["actions"].numpy(), ControllerDataset(drawn.root, drawn.keys(), 4,
+                                                                             _embeddings())[13]["actions"].numpy())
+
+
+def test_a_raw_store_of_other_episodes_or_steps_is_refused_by_episode(tmp_path):
+    drawn = make_controller_store(tmp_path / "drawn", episodes=3)
+    fewer = make_controller_store(tmp_path / "fewer", episodes=2)
+    with pytest.raises(SchemaError, match="no episode open_drawer/000002"):
+        ControllerDataset(drawn.root, drawn.keys(), 4, _embeddings(), raw_root=fewer.root, raw_views=[0])
+    shorter = make_controller_store(tmp_path / "shorter", episodes=3, steps=7)
+    with pytest.raises(SchemaError, match=r"open_drawer/000000: raw views of shape \(7, 4, 32, 32, 3\)"):
+        ControllerDataset(drawn.root, drawn.keys(), 4, _embeddings(), raw_root=shorter.root, raw_views=[0])

@@ -227,3 +227,42 @@ def test_controller_views_must_be_a_subset_in_view_order(views):
 
     with pytest.raises(ConfigError, match=r"controller\.views"):
         view_indices(views)
+
+
+def test_a_controller_with_raw_views_reads_them_from_the_observation(tmp_path):
+    from genima.constants import VIEW_ORDER
+
+    from .helpers import train_tiny_controller
+
+    static = ["front", "right_shoulder", "left_shoulder"]
+    c = Controller.load(train_tiny_controller(tmp_path, views=static, raw_views=["wrist"]))
+    assert c.view_order == tuple(static) and c.raw_view_order == ("wrist",) and c.num_views == 4
+    g = np.random.default_rng(0)
+    drawn = g.integers(0, 256, (len(VIEW_ORDER), 32, 32, 3), dtype=np.uint8)
+    observation = g.integers(0, 256, (len(VIEW_ORDER), 32, 32, 3), dtype=np.uint8)
+    joints = np.zeros(7)
+    with pytest.raises(ControllerInputError, match=r"raw views \['wrist'\]: pass the observation"):
+        c.predict(drawn, joints, True, GOALS[0])
+    chunk = c.predict(drawn, joints, True, GOALS[0], observation=observation)
+    other = observation.copy()
+    other[1:] = 255 - other[1:]  # the raw static views are not seen
+    np.testing.assert_array_equal(c.predict(drawn, joints, True, GOALS[0], observation=other), chunk)
+    other_drawn_wrist = drawn.copy()
+    other_drawn_wrist[0] = 255 - other_drawn_wrist[0]  # nor the drawn wrist
+    np.testing.assert_array_equal(c.predict(other_drawn_wrist, joints, True, GOALS[0], observation=observation),
+                                  chunk)
+    other[0] = 255 - observation[0]  # the raw wrist is
+    assert not np.array_equal(c.predict(drawn, joints, True, GOALS[0], observation=other), chunk)
+    np.testing.assert_array_equal(c.predict(drawn[1:], joints, True, GOALS[0], observation=observation[:1]), chunk)
+
+
+def test_raw_views_must_be_a_subset_in_view_order_and_not_beside_raw_inputs():
+    from genima.config import ConfigError
+    from genima.control.config import ControllerConfig, raw_view_indices
+
+    assert raw_view_indices(ControllerConfig(raw_views=[])) == []
+    assert raw_view_indices(ControllerConfig(raw_views=["wrist", "front"])) == [0, 1]
+    with pytest.raises(ConfigError, match=r"controller\.raw_views"):
+        raw_view_indices(ControllerConfig(raw_views=["front", "wrist"]))
+    with pytest.raises(ConfigError, match=r"controller\.raw_views.*controller\.inputs=rgb"):
+        raw_view_indices(ControllerConfig(inputs="rgb", raw_views=["wrist"]))

@@ -109,15 +109,21 @@ class ControllerAgent(Agent):
 
     def _act(self, observation: Observation) -> np.ndarray:
         views = self.controller_views(observation)
+        raw = None
+        if self.controller.raw_view_order:  # the cameras it also sees raw (controller.raw_views)
+            from genima.targets.tiling import resize_views
+
+            raw = resize_views(observation.views, self.controller.view_size)
         with self.timings.measure("controller"):
             chunk = self.controller.predict(views, observation.joint_positions, float(observation.gripper_open),
-                                            self.goal)
+                                            self.goal, observation=raw)
         return chunk if self.ensembler is None else self.ensembler.update(chunk)[None]
 
     def describe(self) -> dict[str, Any]:
         c = self.controller
         return {"agent": self.name, "controller": str(c.path), "controller_backend": c.backend,
-                "controller_inputs": c.inputs, "views": list(c.view_order), "view_size": c.view_size,
+                "controller_inputs": c.inputs, "views": list(c.view_order), "raw_views": list(c.raw_view_order),
+                "view_size": c.view_size,
                 "chunk_size": c.chunk_size, "temporal_ensemble": self.ensembler is not None}
 
 

@@ -124,6 +124,10 @@ class ControllerConfig:
     views: list[str] = subset(list(VIEW_ORDER), *VIEW_ORDER,
                               help="the cameras the controller sees, a subset of the four in view order (paper: "
                                    "all); inference still takes all four views and picks these")
+    raw_views: list[str] = subset([], *VIEW_ORDER,
+                                  help="cameras the controller also sees as the raw observation, after `views` "
+                                       "(ours, beyond the paper: the close-up the drawings blur; "
+                                       "docs/decisions.md, \"Raw views beside the drawings\"); empty: none")
     language: LanguageConfig = field(default_factory=LanguageConfig)
     vision: VisionConfig = field(default_factory=VisionConfig)
     act: ActConfig = field(default_factory=ActConfig)
@@ -132,20 +136,34 @@ class ControllerConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
 
 
-def view_indices(views: Sequence[str]) -> list[int]:
-    """Positions of ``views`` in ``VIEW_ORDER``; an empty, repeated or reordered list is refused."""
+def view_indices(views: Sequence[str], key: str = "controller.views", empty: bool = False) -> list[int]:
+    """Positions of ``views`` in ``VIEW_ORDER``; a repeated or reordered list is refused, an empty one unless
+    ``empty``. ``key`` names the config key in the error."""
     from genima.config import ConfigError
 
     idx = [VIEW_ORDER.index(v) for v in views if v in VIEW_ORDER]
-    if len(idx) != len(views) or not idx or len(set(idx)) != len(idx) or idx != sorted(idx):
-        raise ConfigError(f"config key 'controller.views': {list(views)} must be a non-empty subset of "
+    if len(idx) != len(views) or (not idx and not empty) or len(set(idx)) != len(idx) or idx != sorted(idx):
+        raise ConfigError(f"config key '{key}': {list(views)} must be a {'' if empty else 'non-empty '}subset of "
                           f"{list(VIEW_ORDER)}, in that order")
+    return idx
+
+
+def raw_view_indices(cfg: ControllerConfig) -> list[int]:
+    """Positions of ``controller.raw_views`` in ``VIEW_ORDER``; refused on a controller of raw views already."""
+    from genima.config import ConfigError
+
+    idx = view_indices(cfg.raw_views, "controller.raw_views", empty=True)
+    if idx and cfg.inputs == "rgb":
+        raise ConfigError(f"config key 'controller.raw_views': {list(cfg.raw_views)} adds raw views to a controller "
+                          "that sees the raw observation already (controller.inputs=rgb); leave it empty")
     return idx
 
 
 @dataclass
 class TrainControllerConfig:
     data: str = "outputs/targets"  # render output root; reads data/<controller|controller_full_context|controller_rgb>
+    raw_data: str = value("", help="render output root whose controller_rgb store gives controller.raw_views "
+                                   "(the same episodes as data's); empty: data")
     out_dir: str = "outputs/checkpoints/controller"
     val_fraction: float = value(0.1, ge=0.0, lt=1.0, help="episodes held out for validation (at least one "
                                                             "when there are two or more episodes and this > 0)")

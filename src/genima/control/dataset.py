@@ -78,14 +78,31 @@ def index_episodes(store: EpisodeStore, keys: list[EpisodeKey]) -> tuple[list[Ep
     return index, int(shape[0]), int(shape[1])
 
 
+def check_raw_store(store: EpisodeStore, episodes: list[EpisodeIndex], view_size: int, views: list[int]) -> None:
+    """Refuse a raw observation store that lacks one of ``episodes``, or whose steps or views do not match."""
+    present = set(store.keys())
+    for ep in episodes:
+        if ep.key not in present:
+            raise SchemaError(f"{store.root}: no episode {ep.key}, which controller.raw_views reads beside the "
+                              "training views (raw_data= must be the render output of the same demonstrations)")
+        with store.open(ep.key) as r:
+            shape = r["views"].shape
+        if shape[0] != ep.num_steps or shape[2] != view_size or max(views) >= shape[1]:
+            raise SchemaError(f"{store.root}: episode {ep.key}: raw views of shape {tuple(shape)}, expected "
+                              f"{ep.num_steps} steps of at least {max(views) + 1} views of {view_size}px")
+
+
 class ControllerDataset(Dataset):
     """Map-style dataset of sliding windows; items are dicts of tensors (see module docstring)."""
 
     def __init__(self, root: str | Path, keys: list[EpisodeKey], chunk_size: int,
                  goal_embeddings: dict[str, np.ndarray], augment: AugmentConfig | None = None,
-                 views: list[int] | None = None, action_mode: str = "absolute"):
+                 views: list[int] | None = None, action_mode: str = "absolute",
+                 raw_root: str | Path | None = None, raw_views: list[int] | None = None):
         """``views``: positions of the views to keep (``controller.views``), default all of the store's;
-        ``action_mode``: how the chunks' actions are expressed (:mod:`genima.control.action_modes`)."""
+        ``action_mode``: how the chunks' actions are expressed (:mod:`genima.control.action_modes`);
+        ``raw_views``: positions of the views read from the raw observation store ``raw_root`` (``controller_rgb``,
+        the same episodes and steps) and appended after ``views`` (``controller.raw_views``)."""
         self.root = Path(root)
         self.action_mode = action_mode
         store = open_controller_store(self.root)
@@ -94,7 +111,13 @@ class ControllerDataset(Dataset):
         if max(self.views) >= stored_views:
             raise SchemaError(f"{self.root}: episodes have {stored_views} views, controller.views needs view "
                               f"{max(self.views)}")
-        self.num_views = len(self.views)
+        self.raw_views = list(raw_views or [])
+        self.raw_root = Path(raw_root) if raw_root is not None else None
+        if self.raw_views:
+            if self.raw_root is None:
+                raise ValueError("raw_views need raw_root, the store of the raw observations")
+            check_raw_store(open_controller_store(self.raw_root), self.episodes, self.view_size, self.raw_views)
+        self.num_views = len(self.views) + len(self.raw_views)
         missing = sorted({e.goal for e in self.episodes} - set(goal_embeddings))
         if missing:
             raise ValueError(f"no language embedding for goals {missing}")
@@ -109,12 +132,14 @@ class ControllerDataset(Dataset):
         self._pid = os.getpid()
         self._store: EpisodeStore | None = None
         self._readers: dict[int, EpisodeReader] = {}
+        self._raw_store: EpisodeStore | None = None
+        self._raw_readers: dict[int, EpisodeReader] = {}
         self._arrays: dict[int, dict[str, np.ndarray]] = {}
         self._transform = build_augment(self.augment_cfg, self.view_size) if self.augment_cfg else None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state.update(_store=None, _readers={}, _arrays={}, _transform=None)
+        state.update(_store=None, _readers={}, _raw_store=None, _raw_readers={}, _arrays={}, _transform=None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -138,12 +163,22 @@ class ControllerDataset(Dataset):
             self._arrays[e] = arrays
         return self._readers[e], self._arrays[e]
 
+    def _raw_reader(self, e: int) -> EpisodeReader:
+        if e not in self._raw_readers:
+            if self._raw_store is None:
+                self._raw_store = EpisodeStore(self.raw_root)
+            self._raw_readers[e] = self._raw_store.open(self.episodes[e].key)
+        return self._raw_readers[e]
+
     def __getitem__(self, key: int) -> dict[str, torch.Tensor]:
         """``key``: an index, or a :class:`~genima.training.sampling.Draw` (an index that also seeds this
         sample's augmentation)."""
         e, t = (int(x) for x in self.items[int(key)])
         reader, arrays = self._episode(e)
-        views = torch.from_numpy(reader["views"][t][self.views]).permute(0, 3, 1, 2).float().div_(255.0)
+        views = reader["views"][t][self.views]
+        if self.raw_views:
+            views = np.concatenate([views, self._raw_reader(e)["views"][t][self.raw_views]])
+        views = torch.from_numpy(views).permute(0, 3, 1, 2).float().div_(255.0)
         with draw_randomness(key):
             views = augment_views(views, self._transform)
         if self.action_mode == "end_effector":
@@ -161,6 +196,7 @@ class ControllerDataset(Dataset):
         }
 
     def close(self) -> None:
-        for r in self._readers.values():
+        for r in (*self._readers.values(), *self._raw_readers.values()):
             r.close()
         self._readers.clear()
+        self._raw_readers.clear()

@@ -11,6 +11,7 @@ its ``config.yaml``).
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,8 @@ def run(cfg: EvalActionsConfig) -> int:
     controller = Controller.load(checkpoint)
     trained = training_config(Path(cfg.checkpoint))
     store = open_controller_store(controller_store_path(cfg.data or trained["data"], controller.inputs))
+    raw_store = (open_controller_store(controller_store_path(trained.get("raw_data") or cfg.data or trained["data"],
+                                                             "rgb")) if controller.raw_view_order else None)
     _, held_out = split_episodes(store.keys(), float(trained["val_fraction"]), int(trained["trainer"]["seed"]))
     if not held_out:
         raise SchemaError(f"{store.root}: the training held out no episodes (val_fraction "
@@ -59,12 +62,14 @@ def run(cfg: EvalActionsConfig) -> int:
     for key, t in frames:
         chosen.setdefault(key, []).append(t)
     for key, steps in chosen.items():  # each episode's file opened once, for all its chosen frames
-        with store.open(key) as r:
+        with store.open(key) as r, (raw_store.open(key) if raw_store else contextlib.nullcontext()) as raw:
             views, joints, grip = r["views"], np.asarray(r["joint_positions"][()]), np.asarray(r["gripper_open"][()])
             recorded, goal = np.asarray(r["actions"][()], np.float64), str(r.meta["goal"])
             for t in steps:
                 actions = recorded[t:t + K]
-                predicted = controller.predict(np.asarray(views[t]), joints[t], float(grip[t]), goal)[:len(actions)]
+                observation = np.asarray(raw["views"][t]) if raw is not None else None
+                predicted = controller.predict(np.asarray(views[t]), joints[t], float(grip[t]), goal,
+                                               observation=observation)[:len(actions)]
                 err = np.abs(predicted[:, :NUM_JOINTS] - actions[:, :NUM_JOINTS]).mean(axis=1)
                 first.append(err[0])
                 chunk.append(err.mean())

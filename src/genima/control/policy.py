@@ -105,9 +105,10 @@ class ControllerSpec:
         if cfg.vision.norm == "auto":  # resolve before dropping the download: auto depends on it
             cfg.vision.norm = "frozen_bn" if cfg.vision.pretrained_backbone else "group_norm"
         cfg.vision.pretrained_backbone = False  # the trained weights come from the checkpoint
-        if int(meta["num_views"]) != len(cfg.views):
+        if int(meta["num_views"]) != len(cfg.views) + len(cfg.raw_views):
             raise ControllerInputError(f"{where}: {meta['num_views']} views in the weights, but the stored "
-                                       f"config's controller.views is {cfg.views}")
+                                       f"config's controller.views is {cfg.views} and controller.raw_views "
+                                       f"{cfg.raw_views}")
         return cls(cfg, int(meta["num_views"]), int(meta["view_size"]), int(meta["lang_dim"]),
                    {k: np.asarray(v) for k, v in meta["stats"].items()}, str(meta.get("source", "")),
                    dict(meta.get("render") or {}))
@@ -283,6 +284,11 @@ class Controller:
         return tuple(self.config.views)
 
     @property
+    def raw_view_order(self) -> tuple[str, ...]:
+        """The cameras it also sees as the raw observation (``controller.raw_views``), after :attr:`view_order`."""
+        return tuple(self.config.raw_views)
+
+    @property
     def chunk_size(self) -> int:
         return self.config.chunk_size
 
@@ -296,36 +302,53 @@ class Controller:
         return self.spec.render
 
     # --- inference ----------------------------------------------------------------------------------------
-    def _views_array(self, views: np.ndarray | Mapping[str, np.ndarray]) -> np.ndarray:
-        """(V, s, s, 3) uint8 of the controller's views, from a name -> view mapping, exactly those views, or all
-        four in ``VIEW_ORDER`` (what the agents pass; a controller trained on fewer picks its own)."""
+    def _views_array(self, views: np.ndarray | Mapping[str, np.ndarray],
+                     observation: np.ndarray | Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        """(V, s, s, 3) uint8 of the controller's views, then its raw views: each from a name -> view mapping,
+        exactly those views, or all four in ``VIEW_ORDER`` (what the agents pass; a controller trained on fewer
+        picks its own). ``observation``: the raw views, needed when the controller has ``raw_views``."""
+        picked = self._pick(views, self.view_order, "views")
+        if not self.raw_view_order:
+            return picked
+        if observation is None:
+            raise ControllerInputError(f"the controller also sees the raw views {list(self.raw_view_order)}: pass "
+                                       "the observation's views as observation=")
+        return np.concatenate([picked, self._pick(observation, self.raw_view_order, "observation")])
+
+    def _pick(self, views: np.ndarray | Mapping[str, np.ndarray], order: tuple[str, ...], what: str) -> np.ndarray:
         if isinstance(views, Mapping):
-            missing = [n for n in self.view_order if n not in views]
+            missing = [n for n in order if n not in views]
             if missing:
-                raise ControllerInputError(f"views {sorted(views)} lack the controller's views {missing}")
-            views = np.stack([np.asarray(views[n]) for n in self.view_order])
+                raise ControllerInputError(f"{what} {sorted(views)} lack the controller's views {missing}")
+            views = np.stack([np.asarray(views[n]) for n in order])
         views = np.asarray(views)
-        s, V = self.view_size, self.num_views
+        s, V = self.view_size, len(order)
         if views.ndim != 4 or views.shape[-1] != 3:
-            raise ControllerInputError(f"views must be (V, H, W, 3) uint8 in view order {list(self.view_order)}, "
+            raise ControllerInputError(f"{what} must be (V, H, W, 3) uint8 in view order {list(order)}, "
                                        f"got shape {views.shape}")
         if views.shape[0] == len(VIEW_ORDER) != V:
-            views = views[view_indices(self.view_order)]
+            views = views[view_indices(order)]
         if views.shape[0] != V:
-            raise ControllerInputError(f"got {views.shape[0]} views, the controller was trained on {V} "
-                                       f"({list(self.view_order)}); pass those or all {len(VIEW_ORDER)}")
+            raise ControllerInputError(f"got {views.shape[0]} {what}, the controller was trained on {V} "
+                                       f"({list(order)}); pass those or all {len(VIEW_ORDER)}")
         if views.shape[1:3] != (s, s):
-            raise ControllerInputError(f"views are {views.shape[1]}x{views.shape[2]}, the controller was trained "
+            raise ControllerInputError(f"{what} are {views.shape[1]}x{views.shape[2]}, the controller was trained "
                                        f"on {s}x{s}; resize with genima.targets.tiling.resize_views")
         if views.dtype != np.uint8:
-            raise ControllerInputError(f"views must be uint8, got {views.dtype}")
+            raise ControllerInputError(f"{what} must be uint8, got {views.dtype}")
         return views
 
     @torch.no_grad()
-    def predict_batch(self, views: np.ndarray, joint_positions: np.ndarray, gripper_open: np.ndarray,
-                      goals: Sequence[str]) -> np.ndarray:
-        """(B, K, 8) float64 for a batch: views (B, V, s, s, 3) uint8, joints (B, 7), gripper (B,), B goals."""
-        views = np.stack([self._views_array(v) for v in views])
+    def predict_batch(self, views: np.ndarray | Sequence[Any], joint_positions: np.ndarray,
+                      gripper_open: np.ndarray, goals: Sequence[str],
+                      observations: np.ndarray | Sequence[Any] | None = None) -> np.ndarray:
+        """(B, K, 8) float64 for a batch: views (B, V, s, s, 3) uint8, joints (B, 7), gripper (B,), B goals;
+        ``observations`` (B, V, s, s, 3), the raw views of a controller with ``raw_views``."""
+        if observations is None:
+            observations = [None] * len(views)
+        if len(observations) != len(views):
+            raise ControllerInputError(f"batch of {len(views)} views but {len(observations)} observations")
+        views = np.stack([self._views_array(v, o) for v, o in zip(views, observations, strict=True)])
         joints = np.asarray(joint_positions, np.float32).reshape(len(views), -1)
         if joints.shape[1] != NUM_JOINTS:
             raise ControllerInputError(f"joint positions must have {NUM_JOINTS} values, got {joints.shape[1]}")
@@ -350,18 +373,20 @@ class Controller:
         return out
 
     def predict(self, views: np.ndarray | Mapping[str, np.ndarray], joint_positions: np.ndarray,
-                gripper_open: float, goal: str) -> np.ndarray:
+                gripper_open: float, goal: str,
+                observation: np.ndarray | Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         """The next K actions (K, 8): 7 absolute joint positions + gripper open (1.0) / closed (0.0), whatever
         the controller's action mode (its delta or end-effector outputs are converted).
 
-        ``views``: (V, s, s, 3) uint8 in the controller's view order, or a dict view name -> (s, s, 3).
+        ``views``: (V, s, s, 3) uint8 in the controller's view order, or a dict view name -> (s, s, 3);
+        ``observation``: the raw views in the same forms, for a controller with ``raw_views``.
         """
         if not isinstance(goal, str):
             raise ControllerInputError(f"goal must be a string, got {type(goal).__name__}")
         joints = np.asarray(joint_positions, np.float32)
         if joints.shape != (NUM_JOINTS,):
             raise ControllerInputError(f"joint_positions must be ({NUM_JOINTS},), got shape {joints.shape}")
-        return self.predict_batch(self._views_array(views)[None], joints[None], np.array([gripper_open]), [goal])[0]
+        return self.predict_batch([views], joints[None], np.array([gripper_open]), [goal], [observation])[0]
 
 
 class TemporalEnsembler:
