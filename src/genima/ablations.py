@@ -139,9 +139,11 @@ ABLATIONS: tuple[Ablation, ...] = (
     *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000"),
     # Beyond the paper: Genima's controller on the drawings of the static views and the wrist camera's raw
     # observation, the close-up that ACT on RGB sees and the pixel model draws as a smear (docs/decisions.md,
-    # "Raw views beside the drawings"), from seeds 0, 1 and 2.
-    *_over_seeds("controller_raw_views", "wrist", "train_controller",
-                 "train_controller.controller.raw_views=[wrist]"),
+    # "Raw views beside the drawings"), from seeds 0, 1 and 2; and trained 4500 steps instead of 3000 (about 33
+    # CPU minutes: with the pixel model and its drawings about 110 of Genima's 120).
+    *(a for value, steps in (("wrist", ()), ("wrist-4500", ("train_controller.trainer.max_steps=4500",)))
+      for a in _over_seeds("controller_raw_views", value, "train_controller",
+                           "train_controller.controller.raw_views=[wrist]", *steps)),
 )
 
 
