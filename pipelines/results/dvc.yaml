@@ -60,14 +60,17 @@ stages:
 
   train:
     foreach:
-      diffusion: {section: train_diffusion, command: diffusion, code: src/genima/diffusion}
-      susie: {section: train_susie, command: diffusion, code: src/genima/diffusion}
-      controller: {section: train_controller, command: controller, code: src/genima/control}
-      act_baseline: {section: train_act_baseline, command: controller, code: src/genima/control}
-      dp_baseline: {section: train_dp_baseline, command: controller, code: src/genima/control}
+      # overrides: after the section, each with its leading space
+      diffusion: {section: train_diffusion, command: diffusion, code: src/genima/diffusion, overrides: ""}
+      susie: {section: train_susie, command: diffusion, code: src/genima/diffusion, overrides: ""}
+      # the paper's recipe: spheres only, no raw view beside them (train_drawn's controller has them)
+      controller: {section: train_controller, command: controller, code: src/genima/control,
+                   overrides: " controller.raw_views=[]"}
+      act_baseline: {section: train_act_baseline, command: controller, code: src/genima/control, overrides: ""}
+      dp_baseline: {section: train_dp_baseline, command: controller, code: src/genima/control, overrides: ""}
     do:
       wdir: ../..
-      cmd: genima train ${item.command} --config ${P} --section ${item.section}
+      cmd: genima train ${item.command} --config ${P} --section ${item.section}${item.overrides}
       deps: [outputs/results/targets, "${item.code}", src/genima/training]
       params:
         - ${P}: ["${item.section}", render.K]

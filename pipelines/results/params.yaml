@@ -98,7 +98,9 @@ draw:
   out_dir: outputs/results/targets_drawn
   workers: 2
 
-# ACT on the static views' spheres ("ACT BN"): ~18 CPU min.
+# ACT on the static views' spheres ("ACT BN"): ~15 CPU min. Genima's controller (`train_drawn`, on the pixel
+# model's drawings) also sees the wrist camera's raw view (~18 CPU min); the rendered-sphere controller of the
+# paper's recipe and the oracle (`train@controller`) does not (docs/decisions.md, "Raw views beside the drawings").
 train_controller:
   data: outputs/results/targets
   out_dir: outputs/results/checkpoints/controller
@@ -107,6 +109,7 @@ train_controller:
     inputs: genima
     chunk_size: ${render.K}
     views: [front, right_shoulder, left_shoulder]
+    raw_views: [wrist]
     act:
       keypoint_tokens: true
       keypoint_layer: layer2

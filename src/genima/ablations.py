@@ -22,8 +22,8 @@ or a key that no stage upstream of the ablation's evaluation tracks is refused b
 
 The baseline of every group is the results profile itself (the ``table1`` experiment): execution horizon
 20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT trained on the pixel
-model's drawings of its training observations (``train_drawn``), absolute joint actions, tiled views, 100
-demonstrations per task and training seed 0. The ACT-on-RGB groups evaluate the baseline (``eval@act``) as
+model's drawings of its training observations (``train_drawn``) beside the wrist camera's raw view, absolute
+joint actions, tiled views, 100 demonstrations per task and training seed 0. The ACT-on-RGB groups evaluate the baseline (``eval@act``) as
 Table 1 trains it: 3000 steps from seed 0.
 """
 
@@ -81,6 +81,8 @@ class Ablation:
         return (*self.overrides, f"eval.ablation={self.group}", f"eval.ablation_value={self.value}")
 
 
+#: The profile's raw view, spelled out where an ablation's name says it.
+WRIST = "train_controller.controller.raw_views=[wrist]"
 #: Every view, in the order the controller's config requires (``controller.views``).
 ALL_VIEWS = "[" + ",".join(VIEW_ORDER) + "]"
 
@@ -129,21 +131,23 @@ ABLATIONS: tuple[Ablation, ...] = (
                                         ("act", "train_act_baseline", "eval@act"))
       for a in _seeds_and_length(prefix, section, target)),
     # Beyond the paper's Fig. 4: Genima's controller on the drawings of all four views, the wrist's included, as
-    # the paper's controller and ACT on RGB see them (the profile's controller sees the three static views:
-    # docs/decisions.md, "Controller"), from seeds 0, 1 and 2.
-    *_over_seeds("controller_views", "all", "train_controller", f"train_controller.controller.views={ALL_VIEWS}"),
+    # the paper's controller and ACT on RGB see them (the profile's controller sees the three static views'
+    # drawings and the wrist's raw view: docs/decisions.md, "Controller"), with no raw view, from seeds 0, 1, 2.
+    *_over_seeds("controller_views", "all", "train_controller", f"train_controller.controller.views={ALL_VIEWS}",
+                 "train_controller.controller.raw_views=[]"),
     # Beyond the paper: the pixel model trained 6000 steps instead of 4500 (about 90 CPU minutes; with its
     # drawings and the controller about 115 of Genima's 120), then its drawings and a controller on them from
-    # seeds 0, 1 and 2. Its learning rate is constant, so the run continues the base's pixel model where that
-    # was trained by the same code on the same data, and trains afresh otherwise.
-    *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000"),
-    # Beyond the paper: Genima's controller on the drawings of the static views and the wrist camera's raw
-    # observation, the close-up that ACT on RGB sees and the pixel model draws as a smear (docs/decisions.md,
-    # "Raw views beside the drawings"), from seeds 0, 1 and 2; and trained 4500 steps instead of 3000 (about 33
-    # CPU minutes: with the pixel model and its drawings about 110 of Genima's 120).
-    *(a for value, steps in (("wrist", ()), ("wrist-4500", ("train_controller.trainer.max_steps=4500",)))
-      for a in _over_seeds("controller_raw_views", value, "train_controller",
-                           "train_controller.controller.raw_views=[wrist]", *steps)),
+    # seeds 0, 1 and 2, with no raw view (the controller it was measured with). Its learning rate is constant, so
+    # the run continues the base's pixel model where that was trained by the same code on the same data.
+    *_over_seeds("pixel_steps", 6000, "train_controller", "train_diffusion.trainer.max_steps=6000",
+                 "train_controller.controller.raw_views=[]"),
+    # Beyond the paper: the wrist camera's raw view beside the static views' drawings (the profile's controller,
+    # docs/decisions.md, "Raw views beside the drawings") from seeds 1 and 2 and trained 4500 steps instead of
+    # 3000 (about 33 CPU minutes: with the pixel model and its drawings about 110 of Genima's 120); and without
+    # it, the profile before, from seeds 0, 1 and 2.
+    *(_one("controller_raw_views", f"wrist-seed-{s}", WRIST, f"train_controller.trainer.seed={s}") for s in (1, 2)),
+    _one("controller_raw_views", "wrist-4500", WRIST, "train_controller.trainer.max_steps=4500"),
+    *_over_seeds("controller_raw_views", "none", "train_controller", "train_controller.controller.raw_views=[]"),
 )
 
 
@@ -154,7 +158,7 @@ BASE_VALUES: dict[str, str] = {
     "controller": "act", "action_mode": "absolute", "tiling": "tiled", "demos": "100",
     "still_frames": "kept", "controller_seed": "0", "controller_steps": "3000", "act_seed": "0",
     "act_steps": "3000", "controller_views": "static", "pixel_steps": "4500",
-    "controller_raw_views": "none"}
+    "controller_raw_views": "wrist"}
 
 
 def find(names: list[str]) -> list[Ablation]:
