@@ -23,8 +23,8 @@ or a key that no stage upstream of the ablation's evaluation tracks is refused b
 The baseline of every group is the results profile itself (the ``table1`` experiment): execution horizon
 20, one diffusion step, K = 20, striped spheres, spheres over random backgrounds, ACT trained on the pixel
 model's drawings of its training observations (``train_drawn``) beside the wrist camera's raw view, absolute
-joint actions, tiled views, 100 demonstrations per task and training seed 0. The ACT-on-RGB groups evaluate the baseline (``eval@act``) as
-Table 1 trains it: 3000 steps from seed 0.
+joint actions, tiled views, 100 demonstrations per task and training seed 0. The ACT-on-RGB groups evaluate
+the baseline (``eval@act``) as Table 1 trains it: 3000 steps from seed 0.
 """
 
 from __future__ import annotations
