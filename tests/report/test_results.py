@@ -47,6 +47,20 @@ def test_drops_pair_each_perturbed_episode_with_the_same_seed_unperturbed_at_the
     assert drop.drop == pytest.approx(0.1)
 
 
+def test_a_perturbed_run_of_other_models_than_the_unperturbed_one_is_left_out(tmp_path: Path) -> None:
+    _run(tmp_path, "g", "genima", {"a": [True] * 4}, checkpoints=("step-1", "step-2"))
+    _run(tmp_path, "g_light", "genima", {"a": [True, False]}, perturb=("lighting",))
+    _run(tmp_path, "g_dark", "genima", {"a": [False, False]}, perturb=("background",))
+    write_json(tmp_path / "g" / "run.json", {"checkpoints": {"step-1": {"controller": "old"},
+                                                             "step-2": {"controller": "new"}}})
+    write_json(tmp_path / "g_light" / "run.json", {"checkpoints": {"": {"controller": "old"}}})
+    write_json(tmp_path / "g_dark" / "run.json", {"checkpoints": {"": {"controller": "new"}}})
+    groups = perturbation_groups(find_runs([tmp_path]))
+    assert set(groups["genima"]) == {"none", "background"}
+    [drop] = perturbation_drops(groups)
+    assert drop.perturbation == "background" and drop.drop == pytest.approx(1.0)
+
+
 def test_a_perturbed_run_without_unperturbed_episodes_gives_no_drop(tmp_path: Path) -> None:
     _run(tmp_path, "a_light", "act", {"a": [True, False]}, perturb=("lighting",))
     assert perturbation_drops(perturbation_groups(find_runs([tmp_path]))) == []

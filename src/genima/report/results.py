@@ -59,6 +59,14 @@ class Run:
         """The name of the newest checkpoint set the run evaluated ("" for a run of one)."""
         return list(self.info.get("per_checkpoint") or {""})[-1]
 
+    def newest_models(self) -> dict[str, str] | None:
+        """Content digests of the models of its newest checkpoint set (``run.json``; None where not recorded)."""
+        from genima.evaluate.rollout import RUN_FILE
+
+        path = self.path / RUN_FILE
+        sets = (read_json(path).get("checkpoints") or {}) if path.is_file() else {}
+        return sets.get(self.newest_checkpoint()) if sets else None
+
     def placements(self) -> list[tuple[float, float, bool]]:
         """(u, v, success) of every recorded episode (object placement as fractions of the pose range)."""
         return [(float(r["placement"][0]), float(r["placement"][1]), bool(r.get("success")))
@@ -158,15 +166,25 @@ class Table:
 
 
 def perturbation_groups(runs: list[Run]) -> dict[str, dict[str, Run]]:
-    """agent label -> {"none" | perturbation: run}, for agents with at least one perturbation run (Fig. 5)."""
+    """agent label -> {"none" | perturbation: run}, for agents with at least one perturbation run (Fig. 5). A
+    perturbed run of other models than the main run's newest checkpoint (its ``run.json`` digests) is left out
+    with a warning: it measured an agent that is no longer the one beside it."""
+    from genima.log import get_logger
+
     base = {r.agent: r for r in runs if r.kind == "main"}
     groups: dict[str, dict[str, Run]] = {}
     for r in runs:
         if r.kind != "perturbation":
             continue
+        main = base.get(r.agent)
+        ours, theirs = r.newest_models(), main.newest_models() if main is not None else None
+        if ours is not None and theirs is not None and ours != theirs:
+            get_logger(__name__).warning(f"{r.path}: perturbed with other models than {main.path} evaluated at "
+                                         f"its newest checkpoint; left out of the perturbation results")
+            continue
         g = groups.setdefault(r.agent, {})
-        if r.agent in base:
-            g.setdefault("none", base[r.agent])
+        if main is not None:
+            g.setdefault("none", main)
         g["+".join(r.perturb)] = r
     return groups
 
