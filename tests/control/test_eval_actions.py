@@ -60,3 +60,29 @@ def test_a_training_without_held_out_episodes_is_refused_by_name(tmp_path: Path,
     assert main(["eval", "actions", f"checkpoint={ckpt}", f"out_dir={tmp_path / 'ea'}"]) != 0
     err = capsys.readouterr().err
     assert "held out no episodes" in err and "val_fraction" in err
+
+
+def test_a_controller_with_raw_views_is_scored_on_the_raw_store_of_its_training(tmp_path: Path) -> None:
+    make_controller_store(tmp_path / "drawn" / "controller", episodes=3, seed=0)
+    make_controller_store(tmp_path / "targets" / "controller_rgb", episodes=3, seed=1)
+    cfg = TrainControllerConfig(data=str(tmp_path / "drawn"), raw_data=str(tmp_path / "targets"),
+                                out_dir=str(tmp_path / "ckpt"), val_fraction=0.34,
+                                controller=tiny_controller_config("act"),
+                                trainer=TrainerConfig(accelerator="cpu", devices="1", max_steps=2, batch_size=4,
+                                                      checkpoint_every_n_steps=2, val_every_n_steps=4,
+                                                      tracking=TrackingConfig(wandb="disabled", local="none")))
+    cfg.controller.views, cfg.controller.raw_views = ["front", "right_shoulder", "left_shoulder"], ["wrist"]
+    assert run(cfg) == 0
+    assert main(["eval", "actions", f"checkpoint={tmp_path / 'ckpt'}", f"out_dir={tmp_path / 'ea'}"]) == 0
+    result = json.loads((tmp_path / "ea" / "action_error.json").read_text())
+    from genima.data.store import EpisodeStore
+
+    drawn, raw = EpisodeStore(tmp_path / "drawn" / "controller"), EpisodeStore(tmp_path / "targets" / "controller_rgb")
+    _, [held_out] = split_episodes(drawn.keys(), 0.34, 0)
+    (meta, views), (_, observed) = drawn.read(held_out), raw.read(held_out)
+    controller = Controller.load(tmp_path / "ckpt")
+    first = [np.abs(controller.predict(views["views"][t], views["joint_positions"][t],
+                                       float(views["gripper_open"][t]), meta["goal"],
+                                       observation=observed["views"][t])[0, :7] - views["actions"][t, :7]).mean()
+             for t in range(10)]
+    assert result["joint_error_rad"]["first_action_mean"] == pytest.approx(np.mean(first), rel=1e-6)
