@@ -207,13 +207,16 @@ stages:
 
   train_spatial:
     foreach:
-      diffusion: {section: train_diffusion, command: diffusion, code: src/genima/diffusion}
-      controller: {section: train_controller, command: controller, code: src/genima/control}
-      act_baseline: {section: train_act_baseline, command: controller, code: src/genima/control}
+      # Fig. 6's Genima is the paper's recipe, spheres only (as train@controller); overrides as there
+      diffusion: {section: train_diffusion, command: diffusion, code: src/genima/diffusion, overrides: ""}
+      controller: {section: train_controller, command: controller, code: src/genima/control,
+                   overrides: " controller.raw_views=[]"}
+      act_baseline: {section: train_act_baseline, command: controller, code: src/genima/control, overrides: ""}
     do:
       wdir: ../..
       cmd: >-
-        genima train ${item.command} --config ${P} --section ${item.section} data=outputs/results/spatial/targets
+        genima train ${item.command} --config ${P} --section ${item.section}${item.overrides}
+        data=outputs/results/spatial/targets
         out_dir=outputs/results/spatial/checkpoints/${key}
       deps: [outputs/results/spatial/targets, "${item.code}", src/genima/training]
       params:
@@ -294,8 +297,10 @@ stages:
       wdir: ../..
       cmd: >-
         genima train controller --config ${P} --section train_controller
-        data=outputs/results/scaling_drawn/${item}/targets out_dir=outputs/results/scaling_drawn/${item}/controller
-      deps: ["outputs/results/scaling_drawn/${item}/targets", src/genima/control, src/genima/training]
+        data=outputs/results/scaling_drawn/${item}/targets raw_data=outputs/results/targets
+        out_dir=outputs/results/scaling_drawn/${item}/controller
+      deps: ["outputs/results/scaling_drawn/${item}/targets", outputs/results/targets/controller_rgb, src/genima/control,
+             src/genima/training]
       params:
         - ${P}: [train_controller, render.K]
       outs:
