@@ -11,6 +11,7 @@ each worker process keeps its own open readers (h5py handles are not shared acro
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,9 +50,13 @@ def open_controller_store(root: str | Path) -> EpisodeStore:
     return store
 
 
-def index_episodes(store: EpisodeStore, keys: list[EpisodeKey]) -> tuple[list[EpisodeIndex], int, int]:
-    """Check each episode's arrays; return the index, the number of views and the view size."""
+def index_episodes(store: EpisodeStore, keys: list[EpisodeKey], raw_store: EpisodeStore | None = None,
+                   raw_views: Sequence[int] = ()) -> tuple[list[EpisodeIndex], int, int]:
+    """Check each episode's arrays, and that ``raw_store`` (the raw observations ``raw_views`` are read from) has
+    the episode with as many steps and views of the same size; return the index, the number of views and the
+    view size."""
     index, shape = [], None
+    present = set(raw_store.keys()) if raw_store is not None else set()
     for key in keys:
         with store.open(key) as r:
             missing = [n for n in REQUIRED_ARRAYS if n not in r]
@@ -73,23 +78,23 @@ def index_episodes(store: EpisodeStore, keys: list[EpisodeKey]) -> tuple[list[Ep
             if not isinstance(goal, str):
                 raise SchemaError(f"{store.root}: episode {key}: meta has no 'goal' text")
             index.append(EpisodeIndex(key, r.num_steps, goal))
+            if raw_store is not None and raw_views:
+                _check_raw_episode(raw_store, present, key, r.num_steps, views.shape[2], max(raw_views))
     if shape is None:
         raise SchemaError(f"{store.root}: no episodes selected")
     return index, int(shape[0]), int(shape[1])
 
 
-def check_raw_store(store: EpisodeStore, episodes: list[EpisodeIndex], view_size: int, views: list[int]) -> None:
-    """Refuse a raw observation store that lacks one of ``episodes``, or whose steps or views do not match."""
-    present = set(store.keys())
-    for ep in episodes:
-        if ep.key not in present:
-            raise SchemaError(f"{store.root}: no episode {ep.key}, which controller.raw_views reads beside the "
-                              "training views (raw_data= must be the render output of the same demonstrations)")
-        with store.open(ep.key) as r:
-            shape = r["views"].shape
-        if shape[0] != ep.num_steps or shape[2] != view_size or max(views) >= shape[1]:
-            raise SchemaError(f"{store.root}: episode {ep.key}: raw views of shape {tuple(shape)}, expected "
-                              f"{ep.num_steps} steps of at least {max(views) + 1} views of {view_size}px")
+def _check_raw_episode(raw_store: EpisodeStore, present: set[EpisodeKey], key: EpisodeKey, num_steps: int,
+                       view_size: int, last_view: int) -> None:
+    if key not in present:
+        raise SchemaError(f"{raw_store.root}: no episode {key}, which controller.raw_views reads beside the "
+                          "training views (raw_data= must be the render output of the same demonstrations)")
+    with raw_store.open(key) as r:
+        raw = r["views"].shape
+    if raw[0] != num_steps or raw[2] != view_size or last_view >= raw[1]:
+        raise SchemaError(f"{raw_store.root}: episode {key}: raw views of shape {tuple(raw)}, expected "
+                          f"{num_steps} steps of at least {last_view + 1} views of {view_size}px")
 
 
 class ControllerDataset(Dataset):
@@ -106,17 +111,16 @@ class ControllerDataset(Dataset):
         self.root = Path(root)
         self.action_mode = action_mode
         store = open_controller_store(self.root)
-        self.episodes, stored_views, self.view_size = index_episodes(store, keys)
+        self.raw_views = list(raw_views or [])
+        self.raw_root = Path(raw_root) if raw_root is not None else None
+        if self.raw_views and self.raw_root is None:
+            raise ValueError("raw_views need raw_root, the store of the raw observations")
+        raw_store = open_controller_store(self.raw_root) if self.raw_views else None
+        self.episodes, stored_views, self.view_size = index_episodes(store, keys, raw_store, self.raw_views)
         self.views = list(range(stored_views)) if views is None else list(views)
         if max(self.views) >= stored_views:
             raise SchemaError(f"{self.root}: episodes have {stored_views} views, controller.views needs view "
                               f"{max(self.views)}")
-        self.raw_views = list(raw_views or [])
-        self.raw_root = Path(raw_root) if raw_root is not None else None
-        if self.raw_views:
-            if self.raw_root is None:
-                raise ValueError("raw_views need raw_root, the store of the raw observations")
-            check_raw_store(open_controller_store(self.raw_root), self.episodes, self.view_size, self.raw_views)
         self.num_views = len(self.views) + len(self.raw_views)
         missing = sorted({e.goal for e in self.episodes} - set(goal_embeddings))
         if missing:
