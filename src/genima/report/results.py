@@ -15,6 +15,7 @@ from typing import Any
 
 from genima.errors import GenimaError
 from genima.fileio import read_json
+from genima.log import get_logger
 
 EVAL_INFO = "eval_info.json"
 
@@ -169,15 +170,14 @@ def perturbation_groups(runs: list[Run]) -> dict[str, dict[str, Run]]:
     """agent label -> {"none" | perturbation: run}, for agents with at least one perturbation run (Fig. 5). A
     perturbed run of other models than the main run's newest checkpoint (its ``run.json`` digests) is left out
     with a warning: it measured an agent that is no longer the one beside it."""
-    from genima.log import get_logger
-
     base = {r.agent: r for r in runs if r.kind == "main"}
+    base_models = {agent: main.newest_models() for agent, main in base.items()}
     groups: dict[str, dict[str, Run]] = {}
     for r in runs:
         if r.kind != "perturbation":
             continue
         main = base.get(r.agent)
-        ours, theirs = r.newest_models(), main.newest_models() if main is not None else None
+        ours, theirs = r.newest_models(), base_models.get(r.agent)
         if ours is not None and theirs is not None and ours != theirs:
             get_logger(__name__).warning(f"{r.path}: perturbed with other models than {main.path} evaluated at "
                                          f"its newest checkpoint; left out of the perturbation results")
