@@ -144,11 +144,14 @@ ABLATIONS: tuple[Ablation, ...] = (
     # Beyond the paper: the wrist camera's raw view beside the static views' drawings (the profile's controller,
     # docs/decisions.md, "Raw views beside the drawings") from seeds 1 and 2; trained 4500 steps instead of
     # 3000, from seeds 0, 1 and 2 (28-31 CPU minutes: with the pixel model and its drawings about 105-109 of
-    # Genima's 120); and without it, the profile before, from seeds 0, 1 and 2.
+    # Genima's 120); without it, the profile before; and with every camera's raw view beside the static views'
+    # drawings (ACT on RGB's input and the drawings), each from seeds 0, 1 and 2.
     *(_one("controller_raw_views", f"wrist-seed-{s}", WRIST, f"train_controller.trainer.seed={s}") for s in (1, 2)),
     *_over_seeds("controller_raw_views", "wrist-4500", "train_controller", WRIST,
                  "train_controller.trainer.max_steps=4500"),
     *_over_seeds("controller_raw_views", "none", "train_controller", "train_controller.controller.raw_views=[]"),
+    *_over_seeds("controller_raw_views", "all", "train_controller",
+                 f"train_controller.controller.raw_views={ALL_VIEWS}"),
 )
 
 
