@@ -17,15 +17,20 @@ from omegaconf import OmegaConf
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = {"trainer": {"max_steps": 3, "batch_size": 2, "checkpoint_every_n_steps": 1, "val_every_n_steps": 3,
                      "keep_last_checkpoints": 3}}
+# One collect or drawing worker runs its jobs in the stage's own process, and so do the evaluations with
+# workers=0: a spawned worker would import torch and diffusers again in each of the ~20 evaluations. The worker
+# pool is tested on its own (tests/test_workers.py) and in a pipeline by tests/test_quickstart_pipeline.py.
 MICRO = {
     "collect": {"tasks": ["push_button"], "episodes_per_task": 2, "workers": 1},
     "collect_val": {"episodes_per_task": 1, "workers": 1},
     "render": {"workers": 1},
     "render_val": {"workers": 1},
+    "draw": {"workers": 1},
     "train_diffusion": {**TRAIN, "validation": {"max_frames": 2}},
     "train_susie": {**TRAIN, "validation": {"max_frames": 2}},
-    "train_controller": TRAIN, "train_act_baseline": TRAIN, "train_dp_baseline": TRAIN,
-    "eval": {"episodes": 1, "workers": 1, "videos": 0, "sim": {"max_steps": 20}},
+    "train_controller": TRAIN, "train_act_baseline": TRAIN,
+    "train_dp_baseline": {**TRAIN, "controller": {"diffusion_policy": {"inference_steps": 4}}},
+    "eval": {"episodes": 1, "workers": 0, "videos": 0, "sim": {"max_steps": 20}},
     "eval_targets": {"max_frames": 2},
 }
 
