@@ -145,7 +145,8 @@ ABLATIONS: tuple[Ablation, ...] = (
     # docs/decisions.md, "Raw views beside the drawings") from seeds 1 and 2; trained 4500 steps instead of
     # 3000, from seeds 0, 1 and 2 (28-31 CPU minutes: with the pixel model and its drawings about 105-109 of
     # Genima's 120); without it, the profile before; and with every camera's raw view beside the static views'
-    # drawings (ACT on RGB's input and the drawings), each from seeds 0, 1 and 2.
+    # drawings (ACT on RGB's input and the drawings; 27-30 CPU minutes, about 107 of Genima's 120), each from
+    # seeds 0, 1 and 2.
     *(_one("controller_raw_views", f"wrist-seed-{s}", WRIST, f"train_controller.trainer.seed={s}") for s in (1, 2)),
     *_over_seeds("controller_raw_views", "wrist-4500", "train_controller", WRIST,
                  "train_controller.trainer.max_steps=4500"),
