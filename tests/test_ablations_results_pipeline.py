@@ -56,7 +56,7 @@ def _micro_repo(tmp: Path) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)  # ~10 minutes alone on 2 cores, longer beside the other test worker
+@pytest.mark.timeout(1800)  # ~9 minutes beside the other test worker on 2 cores
 def test_the_results_pipeline_makes_table1_fig5_and_the_report(tmp_path: Path) -> None:
     repo = _micro_repo(tmp_path)
     env = {**os.environ, "WANDB_MODE": "offline", "OMP_NUM_THREADS": "1",
