@@ -158,10 +158,11 @@ def test_stages_side_by_side_get_one_thread_each(project: Path) -> None:
     assert (project / "x.txt").read_text() == (project / "y.txt").read_text() == "1"
 
 
-# A worker command that resumes like genima's: its progress survives a restart (written to a temp name, then
-# renamed); it logs each start's workers.
+# A worker command that resumes like genima's: its progress survives a restart (written atomically, as genima's
+# workers write); it logs each start's workers.
 WORKER = """
 import pathlib, sys, time
+from genima.fileio import write_text
 out, seconds, workers = pathlib.Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
 runs, progress = out.with_suffix(".runs"), out.with_suffix(".progress")
 runs.write_text((runs.read_text() if runs.exists() else "") + workers + "\\n")
@@ -169,9 +170,7 @@ done = float(progress.read_text()) if progress.exists() else 0.0
 while done < seconds:
     time.sleep(0.1)
     done += 0.1
-    partial = progress.with_suffix(".partial")  # a stop between truncate and write must not lose the progress
-    partial.write_text(str(done))
-    partial.replace(progress)
+    write_text(progress, str(done))  # a stop between truncate and write must not lose the progress
 out.write_text("ok")
 """
 
